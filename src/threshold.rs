@@ -1,0 +1,1 @@
+//! Distance-based thresholding (paper V.B).
