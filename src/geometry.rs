@@ -107,7 +107,7 @@ pub fn closest_point_triangle(p: V3, a: V3, b: V3, c: V3) -> (V3, Feature) {
         return (add(b, scale(sub(c, b), t)), Feature::Edge(0));
     }
     let sum = va + vb + vc;
-    if !(sum > 0.0) || !sum.is_finite() {
+    if !sum.is_finite() || sum <= 0.0 {
         return closest_point_degenerate(p, a, b, c);
     }
     let v = vb / sum;

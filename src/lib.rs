@@ -9,8 +9,10 @@
 pub mod coder;
 pub mod distance;
 pub mod error;
+pub mod export;
 pub mod format;
 pub mod geometry;
+pub mod io;
 pub mod mesh;
 pub mod metric;
 pub mod surface;

@@ -1,0 +1,3 @@
+//! Writing distance volumes and meshes for other tools.
+
+pub mod nrrd;
