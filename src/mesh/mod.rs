@@ -85,3 +85,309 @@ impl Mesh {
             .sum()
     }
 }
+
+mod gltf;
+mod obj;
+mod off;
+mod ply;
+mod stl;
+
+use std::io::{Read, Write};
+use std::path::Path;
+
+/// Largest decompressed size accepted from a `.gz` file (4 GiB).
+const MAX_GUNZIPPED: u64 = 1 << 32;
+
+/// What [`Mesh::merge_coincident`] changed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MergeReport {
+    /// Vertices folded into an earlier vertex at the same position.
+    pub vertices_merged: usize,
+    /// Triangles removed because two of their corners became the same vertex.
+    pub triangles_dropped: usize,
+    /// Distinct vertices removed because no remaining triangle uses them.
+    pub unreferenced_removed: usize,
+}
+
+/// Bit pattern of a position with -0.0 turned into +0.0, so that equal coordinates compare equal.
+fn position_key(p: [f32; 3]) -> [u32; 3] {
+    p.map(|c| if c == 0.0 { 0 } else { c.to_bits() })
+}
+
+/// For each vertex, the smallest index of a vertex with an exactly equal position
+/// (sort-based, so the result does not depend on hashing).
+fn coincident_representatives(positions: &[[f32; 3]]) -> Vec<u32> {
+    let mut order: Vec<u32> = (0..positions.len() as u32).collect();
+    order.sort_unstable_by_key(|&i| (position_key(positions[i as usize]), i));
+    let mut rep = vec![0u32; positions.len()];
+    let mut start = 0;
+    while start < order.len() {
+        let key = position_key(positions[order[start] as usize]);
+        let mut end = start + 1;
+        while end < order.len() && position_key(positions[order[end] as usize]) == key {
+            end += 1;
+        }
+        for &i in &order[start..end] {
+            rep[i as usize] = order[start];
+        }
+        start = end;
+    }
+    rep
+}
+
+/// Builds an indexed mesh from a triangle soup (three corners per triangle), sharing vertices
+/// whose positions are exactly equal; vertices keep the order of their first appearance.
+pub(crate) fn index_soup(corners: &[[f32; 3]]) -> Mesh {
+    let rep = coincident_representatives(corners);
+    let mut new_index = vec![u32::MAX; corners.len()];
+    let mut positions = Vec::new();
+    for (i, &r) in rep.iter().enumerate() {
+        if r as usize == i {
+            new_index[i] = positions.len() as u32;
+            positions.push(corners[i]);
+        }
+    }
+    let triangles = corners
+        .chunks_exact(3)
+        .enumerate()
+        .map(|(t, _)| [0, 1, 2].map(|k| new_index[rep[3 * t + k] as usize]))
+        .collect();
+    Mesh {
+        positions,
+        triangles,
+    }
+}
+
+impl Mesh {
+    /// Merges vertices at bitwise-equal positions (-0.0 counts as 0.0), drops triangles that
+    /// become degenerate and vertices no triangle uses. Vertex order is kept otherwise.
+    /// Indices must be in range (see [`Mesh::validate`]); out-of-range triangles are dropped.
+    pub fn merge_coincident(&mut self) -> MergeReport {
+        let n = self.positions.len();
+        let rep = coincident_representatives(&self.positions);
+        let distinct = rep
+            .iter()
+            .enumerate()
+            .filter(|&(i, &r)| r as usize == i)
+            .count();
+        let before = self.triangles.len();
+        self.triangles
+            .retain(|t| t.iter().all(|&v| (v as usize) < n));
+        let out_of_range = before - self.triangles.len();
+        for t in &mut self.triangles {
+            *t = t.map(|v| rep[v as usize]);
+        }
+        self.triangles
+            .retain(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2]);
+        let dropped = before - out_of_range - self.triangles.len();
+        let mut used = vec![false; n];
+        for t in &self.triangles {
+            for &v in t {
+                used[v as usize] = true;
+            }
+        }
+        let mut new_index = vec![u32::MAX; n];
+        let mut positions = Vec::new();
+        for i in 0..n {
+            if used[i] {
+                new_index[i] = positions.len() as u32;
+                positions.push(self.positions[i]);
+            }
+        }
+        for t in &mut self.triangles {
+            *t = t.map(|v| new_index[v as usize]);
+        }
+        let kept = positions.len();
+        self.positions = positions;
+        MergeReport {
+            vertices_merged: n - distinct,
+            triangles_dropped: dropped + out_of_range,
+            unreferenced_removed: distinct - kept,
+        }
+    }
+}
+
+/// Lower-case extension of `name` after removing a `.gz` suffix, and whether it was gzipped.
+fn format_of(name: &str) -> (String, bool) {
+    let lower = name.to_ascii_lowercase();
+    let (inner, gz) = match lower.strip_suffix(".gz") {
+        Some(s) => (s.to_string(), true),
+        None => (lower, false),
+    };
+    let ext = Path::new(&inner)
+        .extension()
+        .map(|e| e.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    (ext, gz)
+}
+
+/// Reads a mesh, choosing the format by extension (case-insensitive): `.obj`, `.ply`, `.off`,
+/// `.stl`, `.gltf`, `.glb`, each optionally gzipped (`.ply.gz`). The result is validated.
+pub fn read(path: &Path) -> Result<Mesh> {
+    let name = path.display().to_string();
+    let (ext, _) = format_of(&name);
+    if !matches!(ext.as_str(), "obj" | "ply" | "off" | "stl" | "gltf" | "glb") {
+        return Err(unknown_extension(&name, &ext));
+    }
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    read_impl(&name, &bytes, path.parent())
+}
+
+/// Reads a mesh from memory; `name` supplies the extension (as for [`read`]) and goes into errors.
+/// A `.gltf` that refers to external buffer files cannot be read this way.
+pub fn read_bytes(name: &str, bytes: &[u8]) -> Result<Mesh> {
+    read_impl(name, bytes, None)
+}
+
+fn unknown_extension(name: &str, ext: &str) -> Error {
+    let shown = if ext.is_empty() { "(none)" } else { ext };
+    Error::NotSupported(format!(
+        "{name}: unknown mesh file extension '{shown}' (expected obj, ply, off, stl, gltf or glb, optionally .gz)"
+    ))
+}
+
+fn read_impl(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Mesh> {
+    let (ext, gz) = format_of(name);
+    let unzipped;
+    let bytes = if gz {
+        let mut out = Vec::new();
+        flate2::read::GzDecoder::new(bytes)
+            .take(MAX_GUNZIPPED + 1)
+            .read_to_end(&mut out)
+            .map_err(|e| Error::invalid(format!("{name}: gzip data is corrupt: {e}")))?;
+        if out.len() as u64 > MAX_GUNZIPPED {
+            return Err(Error::TooLarge(format!(
+                "{name}: decompresses to more than {MAX_GUNZIPPED} bytes"
+            )));
+        }
+        unzipped = out;
+        &unzipped[..]
+    } else {
+        bytes
+    };
+    if bytes.is_empty() {
+        return Err(Error::invalid(format!("{name}: file is empty")));
+    }
+    let mesh = match ext.as_str() {
+        "obj" => obj::read(name, bytes)?,
+        "ply" => ply::read(name, bytes)?,
+        "off" => off::read(name, bytes)?,
+        "stl" => stl::read(name, bytes)?,
+        "gltf" | "glb" => gltf::read(name, bytes, base)?,
+        _ => return Err(unknown_extension(name, &ext)),
+    };
+    mesh.validate(name)?;
+    Ok(mesh)
+}
+
+/// Writes a mesh as binary little-endian PLY (`.ply`) or OBJ (`.obj`), chosen by extension.
+/// The data goes to a temporary file in the same directory that is then renamed over `path`,
+/// so a failure leaves no partial file.
+pub fn write(path: &Path, mesh: &Mesh) -> Result<()> {
+    let name = path.display().to_string();
+    let (ext, gz) = format_of(&name);
+    if gz {
+        return Err(Error::NotSupported(format!(
+            "{name}: writing gzipped meshes is not supported"
+        )));
+    }
+    let encode: fn(&Mesh, &mut dyn Write) -> std::io::Result<()> = match ext.as_str() {
+        "ply" => ply::write,
+        "obj" => obj::write,
+        _ => {
+            let shown = if ext.is_empty() {
+                "(none)"
+            } else {
+                ext.as_str()
+            };
+            return Err(Error::NotSupported(format!(
+                "{name}: cannot write mesh file extension '{shown}' (expected ply or obj)"
+            )));
+        }
+    };
+    mesh.validate(&name)?;
+    if mesh.positions.len() > i32::MAX as usize {
+        return Err(Error::TooLarge(format!(
+            "{name}: {} vertices do not fit 32-bit signed indices",
+            mesh.positions.len()
+        )));
+    }
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let file_name = path
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    static SERIAL: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let serial = SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tmp = dir.join(format!(".{file_name}.tmp{}-{serial}", std::process::id()));
+    let result = (|| -> std::io::Result<()> {
+        let file = std::fs::File::create(&tmp)?;
+        let mut w = std::io::BufWriter::new(file);
+        encode(mesh, &mut w)?;
+        let file = w.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        Ok(())
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::io(path, e));
+    }
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io(path, e)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merge_coincident_merges_drops_and_compacts() {
+        let mut m = Mesh {
+            positions: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [-0.0, 0.0, 0.0], // same as 0
+                [1.0, 0.0, 0.0],  // same as 1
+                [5.0, 5.0, 5.0],  // unreferenced
+                [0.0, 0.0, 1.0],
+            ],
+            triangles: vec![[0, 1, 2], [3, 4, 6], [0, 3, 2]],
+        };
+        let r = m.merge_coincident();
+        assert_eq!(
+            r,
+            MergeReport {
+                vertices_merged: 2,
+                triangles_dropped: 1,
+                unreferenced_removed: 1
+            }
+        );
+        assert_eq!(m.positions.len(), 4);
+        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 1, 3]]);
+        assert_eq!(m.positions[3], [0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn index_soup_shares_equal_corners_in_first_seen_order() {
+        let a = [0.0, 0.0, 0.0];
+        let b = [1.0, 0.0, 0.0];
+        let c = [0.0, 1.0, 0.0];
+        let d = [1.0, 1.0, 0.0];
+        let m = index_soup(&[a, b, c, b, d, c]);
+        assert_eq!(m.positions, vec![a, b, c, d]);
+        assert_eq!(m.triangles, vec![[0, 1, 2], [1, 3, 2]]);
+    }
+
+    #[test]
+    fn format_of_handles_case_and_gz() {
+        assert_eq!(format_of("a/B.PLY.GZ"), ("ply".to_string(), true));
+        assert_eq!(format_of("x.Obj"), ("obj".to_string(), false));
+        assert_eq!(format_of("noext"), (String::new(), false));
+    }
+}
