@@ -107,6 +107,16 @@ impl Layout {
         e
     }
 
+    /// How many of the first `j` steps filtered each axis: the block before step `j` samples
+    /// axis `a` every `2^steps_before(j)[a]` full-resolution samples.
+    pub fn steps_before(&self, j: usize) -> [usize; 3] {
+        let mut n = [0; 3];
+        for s in &self.steps[..j] {
+            n[s.axis] += 1;
+        }
+        n
+    }
+
     /// Subband `j`: where step `j` puts its high-pass coefficients.
     pub fn subband(&self, j: usize) -> Region {
         let s = self.steps[j];

@@ -1,5 +1,10 @@
-//! Reversible integer LeGall 5/3 lifting (paper V.A).
+//! Reversible integer LeGall 5/3 lifting (paper V.A): quantisation, the lifting steps and the
+//! subband layout.
 
 pub mod layout;
+pub mod lifting;
+pub mod quantize;
 
 pub use layout::{Layout, Region, Step};
+pub use lifting::{forward, inverse, inverse_to};
+pub use quantize::{dequantize, quantize};
