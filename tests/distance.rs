@@ -83,3 +83,56 @@ fn inward_wound_mesh_is_flipped_to_negative_inside() {
     assert!(vol.get(c[0], c[1], c[2]) < -0.5);
     assert!(vol.get(0, 0, 0) > 0.0);
 }
+
+fn data(name: &str) -> Mesh {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name);
+    libsdv::mesh::read(&path).unwrap()
+}
+
+/// Closed manifold real meshes: the bunny, the genus-2 "eight", the cow.
+#[test]
+fn real_closed_meshes_match_brute_force() {
+    for (name, res) in [
+        ("bunny_npm.ply", 26),
+        ("eight_cgal.off", 26),
+        ("spot_triangulated.obj", 20),
+    ] {
+        let mesh = data(name);
+        let e = errors(&mesh, res, SignMethod::Pseudonormal);
+        eprintln!(
+            "{name}: mean {:.4} cells, max {:.3} cells, {} wrong signs of {}",
+            e.mean_abs_cells, e.max_abs_cells, e.wrong_signs, e.samples
+        );
+        assert!(e.mean_abs_cells < 0.05, "{name}: mean {}", e.mean_abs_cells);
+        assert_eq!(e.wrong_signs, 0, "{name}");
+        let p = errors(&mesh, res, SignMethod::Paper);
+        eprintln!(
+            "{name} (paper signs): {} wrong of {}",
+            p.wrong_signs, p.samples
+        );
+        assert!(p.mean_abs_cells < 0.05);
+        assert!(p.wrong_signs * 100 < p.samples, "{name}: {}", p.wrong_signs);
+    }
+}
+
+/// The 26 foot bones: every component is closed and outward, but where two bones overlap a
+/// sample inside one can lie nearest to the other's outside, so the nearest-feature sign (of
+/// any kind) is wrong there; winding numbers (a later issue) fix it. It stays rare.
+#[test]
+fn overlapping_components_are_rarely_wrong() {
+    let mesh = data("footbones.ply");
+    let e = errors(&mesh, 30, SignMethod::Pseudonormal);
+    eprintln!(
+        "footbones: mean {:.4} cells, {} wrong of {}",
+        e.mean_abs_cells, e.wrong_signs, e.samples
+    );
+    assert!(e.mean_abs_cells < 0.05);
+    assert!(
+        e.wrong_signs * 500 < e.samples,
+        "{} of {}",
+        e.wrong_signs,
+        e.samples
+    );
+}

@@ -124,6 +124,7 @@ pub fn mesh_distance(
     let signs = sign::SignRule::new(mesh, opts.sign);
     let queue = zero_set::initialise(mesh, &signs, &mut field);
     stats.zero_set = queue.len();
+    let band = queue.clone();
     stats.ambiguous = field.amb.iter().filter(|&&a| a).count();
     stats.time_zero_set = t0.elapsed();
 
@@ -131,7 +132,10 @@ pub fn mesh_distance(
     stats.updates = propagate::propagate(&mut field, queue);
     match opts.sign {
         SignMethod::Paper => stats.resolved_by_majority = propagate::resolve_signs(&mut field),
-        SignMethod::Pseudonormal => signs.sign_from_features(mesh, &mut field),
+        SignMethod::Pseudonormal => {
+            signs.sign_from_features(mesh, &mut field, &band);
+            stats.resolved_by_majority = propagate::sign_regions(&mut field, &band);
+        }
     }
     stats.time_propagation = t1.elapsed();
     let outside_zero_set = (grid.len() - stats.zero_set).max(1);

@@ -113,3 +113,47 @@ pub fn resolve_signs(field: &mut Field) -> usize {
     }
     total
 }
+
+/// Signs every sample outside the zero set `band` by region: the samples outside the band fall
+/// into 26-connected regions that never cross the surface (a 26-neighbour step that crosses it
+/// has both ends in the band), so each region takes the majority sign of the band samples it
+/// touches. Far samples thus never inherit a sign through a closest point from across the
+/// surface. Returns the number of samples signed this way.
+pub fn sign_regions(field: &mut Field, band: &[u32]) -> usize {
+    let grid = field.grid;
+    let n = grid.len();
+    let mut in_band = vec![false; n];
+    for &s in band {
+        in_band[s as usize] = true;
+    }
+    let mut visited = vec![false; n];
+    let mut stack = Vec::new();
+    let mut members = Vec::new();
+    let mut signed = 0;
+    for start in 0..n {
+        if in_band[start] || visited[start] {
+            continue;
+        }
+        visited[start] = true;
+        stack.push(start);
+        members.clear();
+        let mut votes = 0i64;
+        while let Some(s) = stack.pop() {
+            members.push(s);
+            for_each_neighbour(&grid, s, |t| {
+                if in_band[t] {
+                    votes += field.sign[t] as i64;
+                } else if !visited[t] {
+                    visited[t] = true;
+                    stack.push(t);
+                }
+            });
+        }
+        let v = if votes < 0 { -1 } else { 1 };
+        for &s in &members {
+            field.sign[s] = v;
+        }
+        signed += members.len();
+    }
+    signed
+}

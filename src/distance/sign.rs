@@ -218,26 +218,29 @@ pub fn decode_feature(code: u32) -> (usize, Feature) {
 }
 
 impl SignRule {
-    /// Signs every sample from the pseudonormal of the feature its final closest point lies on:
-    /// exact wherever that closest point is the true one, whatever the propagation order.
-    pub fn sign_from_features(&self, mesh: &Mesh, field: &mut super::Field) {
+    /// Signs the zero-set samples `band` from the pseudonormal of the feature their final
+    /// closest point lies on: exact wherever that closest point is the true one.
+    pub fn sign_from_features(&self, mesh: &Mesh, field: &mut super::Field, band: &[u32]) {
         use rayon::prelude::*;
         let grid = field.grid;
         let [nx, ny, _] = grid.dims;
         let (cp, feature) = (&field.cp, &field.feature);
-        field.sign.par_iter_mut().enumerate().for_each(|(s, out)| {
-            if feature[s] == u32::MAX {
-                *out = 1;
-                return;
-            }
-            let p = grid.position(s % nx, (s / nx) % ny, s / (nx * ny));
-            let (tri, f) = decode_feature(feature[s]);
-            let c = cp[s].map(|x| x as f64);
-            *out = match self.sign(mesh, p, c, tri, f) {
-                Sign::Known(v) => v,
-                Sign::Ambiguous => 1,
-            };
-        });
+        let signs: Vec<i8> = band
+            .par_iter()
+            .map(|&s| {
+                let s = s as usize;
+                let p = grid.position(s % nx, (s / nx) % ny, s / (nx * ny));
+                let (tri, f) = decode_feature(feature[s]);
+                let c = cp[s].map(|x| x as f64);
+                match self.sign(mesh, p, c, tri, f) {
+                    Sign::Known(v) => v,
+                    Sign::Ambiguous => 1,
+                }
+            })
+            .collect();
+        for (&s, v) in band.iter().zip(signs) {
+            field.sign[s as usize] = v;
+        }
     }
 }
 
