@@ -280,6 +280,8 @@ fn corrupted_real_files_never_panic() {
             let at = (n * k / 40 + 7 * k) % n;
             b[at] ^= [0xff, 0x80, 0x01, 0x20][k % 4];
             let _ = mesh::read_bytes(name, &b);
+            b[(k * 40503 + 11) % n] = (k * 37 % 251) as u8;
+            let _ = mesh::read_bytes(name, &b);
         }
     }
     assert!(

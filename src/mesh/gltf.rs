@@ -13,9 +13,38 @@ type Matrix = [[f64; 4]; 4];
 /// Reads a `.gltf` (JSON, buffers as data URIs or files next to it when `base` is given) or a
 /// `.glb`. Images are not loaded.
 pub(super) fn read(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Mesh> {
-    let g = ::gltf::Gltf::from_slice(bytes)
-        .map_err(|e| Error::invalid(format!("{name}: invalid glTF: {e}")))?;
-    let doc = g.document;
+    // The gltf crate can panic on some malformed documents; turn that into an error too.
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        read_unguarded(name, bytes, base)
+    }))
+    .unwrap_or_else(|_| {
+        Err(Error::invalid(format!(
+            "{name}: malformed glTF (rejected by the gltf library)"
+        )))
+    })
+}
+
+fn read_unguarded(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Mesh> {
+    let invalid = |e: ::gltf::Error| Error::invalid(format!("{name}: invalid glTF: {e}"));
+    let g = ::gltf::Gltf::from_slice_without_validation(bytes).map_err(invalid)?;
+    let json = g.document.into_json();
+    // gltf-json 1.4's validator indexes the POSITION accessor without a bounds check.
+    for (m, mesh) in json.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            if let Some(a) = prim
+                .attributes
+                .values()
+                .find(|a| a.value() >= json.accessors.len())
+            {
+                return Err(Error::invalid(format!(
+                    "{name}: glTF mesh {m} primitive {p} uses accessor {} but there are {}",
+                    a.value(),
+                    json.accessors.len()
+                )));
+            }
+        }
+    }
+    let doc = ::gltf::Document::from_json(json).map_err(invalid)?;
     let buffers = ::gltf::import_buffers(&doc, base, g.blob)
         .map_err(|e| Error::invalid(format!("{name}: glTF buffer: {e}")))?;
     let data: Vec<&[u8]> = buffers.iter().map(|d| d.0.as_slice()).collect();
@@ -152,6 +181,10 @@ fn add_primitive(
         }
         check_accessor(name, "indices", &ind, data)?;
     }
+    if pos.count() == 0 {
+        // Nothing to place; the gltf reader must not be asked for an empty accessor.
+        return Ok(());
+    }
     let reader = prim.reader(|b| data.get(b.index()).copied());
     let base = mesh.positions.len();
     let n = pos.count();
@@ -173,8 +206,18 @@ fn add_primitive(
             (world[0][r] * p[0] + world[1][r] * p[1] + world[2][r] * p[2] + world[3][r]) as f32
         }));
     }
-    let indices: Vec<u32> = match reader.read_indices() {
-        Some(ind) => ind.into_u32().collect(),
+    let indices: Vec<u32> = match prim.indices() {
+        Some(acc) if acc.count() == 0 => Vec::new(),
+        Some(acc) => reader
+            .read_indices()
+            .ok_or_else(|| {
+                Error::invalid(format!(
+                    "{name}: glTF index accessor {} unreadable",
+                    acc.index()
+                ))
+            })?
+            .into_u32()
+            .collect(),
         None => (0..n as u32).collect(),
     };
     if indices.len() % 3 != 0 {

@@ -162,6 +162,8 @@ mod tests {
         )
         .unwrap();
         assert_eq!(m2.triangles, vec![[0, 1, 2]]);
+        let crlf = src.replace('\n', "\r\n");
+        assert_eq!(read("c.off", crlf.as_bytes()).unwrap(), m);
     }
 
     #[test]

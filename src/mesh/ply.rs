@@ -287,7 +287,12 @@ impl Body<'_> {
                 let parsed = if t.is_float() {
                     tok.parse::<f64>().ok()
                 } else {
-                    tok.parse::<i64>().ok().map(|v| v as f64)
+                    // Integers, also when written as "3.0" by lenient writers.
+                    tok.parse::<i64>().ok().map(|v| v as f64).or_else(|| {
+                        tok.parse::<f64>()
+                            .ok()
+                            .filter(|v| v.fract() == 0.0 && v.abs() < 1e18)
+                    })
                 };
                 parsed.ok_or_else(|| ReadFail::Bad {
                     at: format!("line {line}"),
@@ -656,6 +661,21 @@ mod tests {
         assert!(e.contains("end_header"), "{e}");
         let e = read("b.ply", b"PLY?\n").unwrap_err().to_string();
         assert!(e.contains("not a PLY"), "{e}");
+    }
+
+    #[test]
+    fn ascii_crlf_and_integers_written_as_floats() {
+        let t = ASCII
+            .replace('\n', "\r\n")
+            .replace("1 3 0 2 3", "1.0 3.0 0 2 3");
+        let m = read("t.ply", t.as_bytes()).unwrap();
+        assert_eq!(m.triangles.len(), 3);
+        let t = ASCII.replace("1 3 0 2 3", "1 3 0.5 2 3");
+        let e = read("t.ply", t.as_bytes()).unwrap_err().to_string();
+        assert!(
+            e.contains("bad value '0.5'") && e.contains("'face' 1"),
+            "{e}"
+        );
     }
 
     #[test]
