@@ -1,1 +1,340 @@
-//! (stage to be written)
+//! The `.sdv` container, version 1 (spec/SDV.md): signature, then HEAD, BAND, PASS, and the
+//! payload in DATA last, each chunk framed with a length and a CRC-32. Any prefix that reaches
+//! into DATA reads as a truncated file.
+
+pub mod chunk;
+pub mod header;
+
+pub use chunk::{ChunkTag, BAND, DATA, HEAD, META, PASS, SIGNATURE};
+pub use header::{Header, PassEntry, SubbandEntry, VERSION_MAJOR, VERSION_MINOR};
+
+use crate::wavelet::Layout;
+use crate::{Error, Result};
+use chunk::{FRAMING, MAX_CHUNK_LEN};
+use header::{BAND_ENTRY_LEN, HEAD_LEN, PASS_ENTRY_LEN};
+
+/// Everything a `.sdv` file holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SdvFile {
+    pub header: Header,
+    /// One entry per lifting step, then the low-pass block (spec §6).
+    pub subbands: Vec<SubbandEntry>,
+    /// The pass index (spec §7).
+    pub passes: Vec<PassEntry>,
+    /// The coded coefficients, opaque to the container (spec §8).
+    pub payload: Vec<u8>,
+    /// Encoder name, version and options, stored in the ancillary `meta` chunk (spec §9).
+    pub meta: Option<String>,
+}
+
+/// What [`read`] found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Read {
+    /// The file; `payload` holds the payload bytes present.
+    pub file: SdvFile,
+    /// The DATA length the file declares.
+    pub payload_total: usize,
+    /// True when the file ends inside DATA or inside DATA's CRC (spec §8.1).
+    pub truncated: bool,
+    /// Number of passes whose end lies within the payload present.
+    pub passes_complete: usize,
+    /// File offset of the first payload byte.
+    pub payload_offset: usize,
+}
+
+impl SdvFile {
+    /// Checks header, subband table and pass index as [`read`] would, and that every pass
+    /// ends within the payload; returns the layout.
+    pub fn validate(&self) -> Result<Layout> {
+        let layout = self.header.validate()?;
+        header::check_subbands(&self.subbands, &layout)?;
+        header::check_passes(&self.passes, self.header.top_plane)?;
+        check_ends(&self.passes, self.payload.len())?;
+        Ok(layout)
+    }
+}
+
+/// Serialises `file` (spec §3–§9): signature, HEAD, BAND, PASS, `meta` if any, DATA.
+/// Deterministic; it does not validate (see [`SdvFile::validate`]).
+pub fn write(file: &SdvFile) -> Vec<u8> {
+    let band = header::encode_band(&file.subbands);
+    let pass = header::encode_pass(&file.passes);
+    let meta = file.meta.as_deref().unwrap_or("").as_bytes();
+    let mut out = Vec::with_capacity(
+        SIGNATURE.len()
+            + 5 * FRAMING
+            + HEAD_LEN
+            + band.len()
+            + pass.len()
+            + meta.len()
+            + file.payload.len(),
+    );
+    out.extend_from_slice(&SIGNATURE);
+    chunk::put(&mut out, HEAD, &file.header.encode());
+    chunk::put(&mut out, BAND, &band);
+    chunk::put(&mut out, PASS, &pass);
+    if file.meta.is_some() {
+        chunk::put(&mut out, META, meta);
+    }
+    chunk::put(&mut out, DATA, &file.payload);
+    out
+}
+
+fn check_ends(passes: &[PassEntry], data_len: usize) -> Result<()> {
+    for (i, p) in passes.iter().enumerate() {
+        if p.end as usize > data_len {
+            return Err(Error::invalid(format!(
+                "PASS entry {i}: end {} is beyond the DATA length {data_len}",
+                p.end
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// What has been read so far, for ordering checks and the short-prefix message.
+#[derive(Default)]
+struct State {
+    header: Option<(Header, Layout)>,
+    subbands: Option<Vec<SubbandEntry>>,
+    passes: Option<Vec<PassEntry>>,
+    meta: Option<String>,
+}
+
+impl State {
+    /// Fewest bytes the required chunks not yet read need, up to DATA's first payload byte.
+    fn min_rest(&self, reading: ChunkTag) -> usize {
+        let steps = self.header.as_ref().map_or(0, |(h, _)| h.steps as usize);
+        let mut n = FRAMING - 4; // DATA's length and tag
+        if self.header.is_none() && reading != HEAD {
+            n += FRAMING + HEAD_LEN;
+        }
+        if self.subbands.is_none() && reading != BAND {
+            n += FRAMING + BAND_ENTRY_LEN * (steps + 1);
+        }
+        if self.passes.is_none() && reading != PASS {
+            n += FRAMING;
+        }
+        n
+    }
+}
+
+/// The error for a file that ends before its payload starts (spec §8.1).
+fn short(have: usize, need: usize, inside: &str) -> Error {
+    Error::invalid(format!(
+        "file is {have} bytes, shorter than its header (it ends inside {inside}): at least \
+         {need} bytes are needed before the payload starts"
+    ))
+}
+
+/// Reads a whole or truncated `.sdv` file (spec §8.1): a file cut anywhere inside DATA reads
+/// with `truncated` set; a file cut earlier is an error saying how many bytes are needed.
+pub fn read(bytes: &[u8]) -> Result<Read> {
+    let sig = bytes.len().min(SIGNATURE.len());
+    if bytes[..sig] != SIGNATURE[..sig] {
+        return Err(Error::invalid(format!(
+            "bad signature {:02X?}: not an .sdv file (expected {SIGNATURE:02X?})",
+            &bytes[..sig]
+        )));
+    }
+    let mut st = State::default();
+    if sig < SIGNATURE.len() {
+        let need = SIGNATURE.len() + st.min_rest(DATA);
+        return Err(short(bytes.len(), need, "the signature"));
+    }
+    let mut pos = SIGNATURE.len();
+    loop {
+        if bytes.len() - pos < FRAMING - 4 {
+            let need = pos + st.min_rest(DATA);
+            return Err(short(
+                bytes.len(),
+                need,
+                &format!("a chunk's length and tag at byte {pos}"),
+            ));
+        }
+        let len = u32::from_le_bytes([bytes[pos], bytes[pos + 1], bytes[pos + 2], bytes[pos + 3]]);
+        let tag = ChunkTag([
+            bytes[pos + 4],
+            bytes[pos + 5],
+            bytes[pos + 6],
+            bytes[pos + 7],
+        ]);
+        let data_start = pos + FRAMING - 4;
+        let present = &bytes[data_start..];
+        let at = format!("{tag} chunk at byte {pos}");
+        if !tag.is_well_formed() {
+            return Err(Error::invalid(format!(
+                "chunk at byte {pos}: tag {tag} is not four ASCII letters"
+            )));
+        }
+        if st.header.is_none() && tag != HEAD {
+            return Err(Error::invalid(format!(
+                "{at}: the first chunk must be HEAD"
+            )));
+        }
+        if tag == DATA {
+            return read_data(st, bytes, pos, len);
+        }
+        // Order (spec §4.3) and the length each chunk type allows, before reading its data.
+        let mut expect_len = len as usize;
+        let bad_len = match tag {
+            HEAD => {
+                if st.header.is_some() {
+                    return Err(Error::invalid(format!("{at}: duplicate HEAD")));
+                }
+                if let Some(&major) = present.first() {
+                    header::check_version(major)?;
+                }
+                match present.get(1) {
+                    Some(&minor) if !header::head_len_ok(minor, len as usize) => Some(format!(
+                        "HEAD data length {len} is wrong for version 1.{minor} (1.0 has \
+                         {HEAD_LEN} bytes, later minors at most {})",
+                        header::HEAD_MAX_LEN
+                    )),
+                    Some(_) => None,
+                    None => {
+                        expect_len = HEAD_LEN;
+                        None
+                    }
+                }
+            }
+            BAND => {
+                if st.subbands.is_some() {
+                    return Err(Error::invalid(format!("{at}: duplicate BAND")));
+                }
+                let steps = st.header.as_ref().map_or(0, |(h, _)| h.steps as usize);
+                (len as usize != BAND_ENTRY_LEN * (steps + 1)).then(|| {
+                    format!(
+                        "BAND data length {len}: steps = {steps} needs {} entries of \
+                         {BAND_ENTRY_LEN} bytes (one per step and the low-pass block)",
+                        steps + 1
+                    )
+                })
+            }
+            PASS => {
+                if st.passes.is_some() {
+                    return Err(Error::invalid(format!("{at}: duplicate PASS")));
+                }
+                if st.subbands.is_none() {
+                    return Err(Error::invalid(format!("{at}: PASS must come after BAND")));
+                }
+                let top = st.header.as_ref().map_or(0, |(h, _)| h.top_plane);
+                let max = header::max_passes(top);
+                (len as usize % PASS_ENTRY_LEN != 0 || len as usize > PASS_ENTRY_LEN * max).then(
+                    || {
+                        format!(
+                            "PASS data length {len}: must be a multiple of {PASS_ENTRY_LEN} \
+                             and, with top_plane {top}, hold at most {max} entries"
+                        )
+                    },
+                )
+            }
+            META if st.meta.is_some() => {
+                return Err(Error::invalid(format!("{at}: duplicate meta")));
+            }
+            t if t.is_critical() => {
+                return Err(Error::NotSupported(format!("{at}: unknown critical chunk")));
+            }
+            _ => (len > MAX_CHUNK_LEN).then(|| {
+                format!("{tag} data length {len} is more than the {MAX_CHUNK_LEN} allowed")
+            }),
+        };
+        if let Some(msg) = bad_len {
+            return Err(Error::invalid(format!("{at}: {msg}")));
+        }
+        let end = data_start.saturating_add(len as usize);
+        if bytes.len() < end.saturating_add(4) {
+            let need = data_start + expect_len + 4 + st.min_rest(tag);
+            return Err(short(bytes.len(), need, &format!("the {at}")));
+        }
+        let data = &bytes[data_start..end];
+        let stored =
+            u32::from_le_bytes([bytes[end], bytes[end + 1], bytes[end + 2], bytes[end + 3]]);
+        let computed = chunk::crc(tag, data);
+        if stored != computed {
+            return Err(Error::invalid(format!(
+                "{at}: CRC mismatch (stored {stored:08X}, computed {computed:08X})"
+            )));
+        }
+        let minor = st.header.as_ref().map_or(0, |(h, _)| h.version_minor);
+        match tag {
+            HEAD => {
+                let h = Header::decode(data)?;
+                let layout = h.validate()?;
+                st.header = Some((h, layout));
+            }
+            BAND => {
+                let e = header::decode_band(data, minor)?;
+                if let Some((_, layout)) = &st.header {
+                    header::check_subbands(&e, layout)?;
+                }
+                st.subbands = Some(e);
+            }
+            PASS => {
+                let p = header::decode_pass(data, minor)?;
+                if let Some((h, _)) = &st.header {
+                    header::check_passes(&p, h.top_plane)?;
+                }
+                st.passes = Some(p);
+            }
+            META => {
+                let s = std::str::from_utf8(data)
+                    .map_err(|e| Error::invalid(format!("{at}: text is not UTF-8: {e}")))?;
+                st.meta = Some(s.to_string());
+            }
+            _ => {} // ancillary, skipped
+        }
+        pos = end + 4;
+    }
+}
+
+/// Reads the DATA chunk at `pos` with declared length `len` (spec §8).
+fn read_data(st: State, bytes: &[u8], pos: usize, len: u32) -> Result<Read> {
+    let at = format!("DATA chunk at byte {pos}");
+    let (Some((header, _)), Some(subbands), Some(passes)) = (st.header, st.subbands, st.passes)
+    else {
+        return Err(Error::invalid(format!(
+            "{at}: DATA must come after HEAD, BAND and PASS"
+        )));
+    };
+    let total = len as usize;
+    check_ends(&passes, total)?;
+    let start = pos + FRAMING - 4;
+    let have = (bytes.len() - start).min(total);
+    let payload = bytes[start..start + have].to_vec();
+    let crc_at = start.saturating_add(total);
+    let truncated = bytes.len() < crc_at.saturating_add(4);
+    if !truncated {
+        let c = &bytes[crc_at..crc_at + 4];
+        let stored = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        let computed = chunk::crc(DATA, &payload);
+        if stored != computed {
+            return Err(Error::invalid(format!(
+                "{at}: CRC mismatch (stored {stored:08X}, computed {computed:08X})"
+            )));
+        }
+        let extra = bytes.len() - (crc_at + 4);
+        if extra > 0 {
+            return Err(Error::invalid(format!(
+                "{extra} bytes after the {at}, which must be the last chunk"
+            )));
+        }
+    }
+    let passes_complete = passes.iter().take_while(|p| p.end as usize <= have).count();
+    Ok(Read {
+        file: SdvFile {
+            header,
+            subbands,
+            passes,
+            payload,
+            meta: st.meta,
+        },
+        payload_total: total,
+        truncated,
+        passes_complete,
+        payload_offset: start,
+    })
+}
+
+#[cfg(test)]
+mod tests;

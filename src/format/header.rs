@@ -1,0 +1,423 @@
+//! The HEAD, BAND and PASS chunks (spec/SDV.md §5–§7): their fields, byte layout and checks.
+
+use crate::volume::{Grid, MAX_SAMPLES};
+use crate::wavelet::Layout;
+use crate::{Error, Result};
+
+/// Major version this library writes and reads (spec §10).
+pub const VERSION_MAJOR: u8 = 1;
+/// Minor version this library writes; newer minors of the same major are read.
+pub const VERSION_MINOR: u8 = 0;
+
+/// Bytes of HEAD data in version 1.0 (spec §5).
+pub const HEAD_LEN: usize = 64;
+/// Largest HEAD data length a newer minor version may use (spec §5).
+pub const HEAD_MAX_LEN: usize = 4096;
+/// Bytes of one BAND entry (spec §6).
+pub const BAND_ENTRY_LEN: usize = 28;
+/// Bytes of one PASS entry (spec §7).
+pub const PASS_ENTRY_LEN: usize = 8;
+
+/// `entropy`: adaptive binary arithmetic coder (spec §5).
+pub const ENTROPY_ARITHMETIC: u8 = 0;
+/// `entropy`: raw pass bits, deflate-compressed (spec §5).
+pub const ENTROPY_RAW_DEFLATE: u8 = 1;
+
+/// `sign_method`: the paper's face/edge/vertex rules (IV.C). Informational.
+pub const SIGN_PAPER: u8 = 0;
+/// `sign_method`: angle-weighted pseudonormals. Informational.
+pub const SIGN_PSEUDONORMAL: u8 = 1;
+/// `sign_method`: generalised winding numbers. Informational.
+pub const SIGN_WINDING: u8 = 2;
+/// `sign_method`: the input was a scalar field, not a mesh. Informational.
+pub const SIGN_SCALAR: u8 = 255;
+
+/// `threshold_mode`: no thresholding. Informational.
+pub const THRESHOLD_NONE: u8 = 0;
+/// `threshold_mode`: distance-based thresholding by support radius (V.B). Informational.
+pub const THRESHOLD_DISTANCE: u8 = 1;
+
+/// `flags` bits a reader must understand (bits 0–7; none defined in 1.0).
+pub const FLAGS_CRITICAL_MASK: u16 = 0x00FF;
+
+/// `SubbandEntry::axis` of the final entry, the low-pass block (spec §6).
+pub const LOWPASS_AXIS: u8 = 255;
+/// Largest subband weight (a bit shift, spec §6).
+pub const MAX_WEIGHT: u8 = 31;
+/// Largest bit plane (spec §5).
+pub const MAX_PLANE: u8 = 31;
+
+/// `PassEntry::kind` of a sorting (significance) pass.
+pub const PASS_SORTING: u8 = 0;
+/// `PassEntry::kind` of a refinement pass.
+pub const PASS_REFINEMENT: u8 = 1;
+
+/// The HEAD chunk (spec §5).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Header {
+    pub version_major: u8,
+    pub version_minor: u8,
+    /// Samples along x, y and z.
+    pub dims: [u32; 3],
+    /// World position of sample (0, 0, 0).
+    pub origin: [f64; 3],
+    /// Isotropic cell width in world units.
+    pub cell: f64,
+    /// Quantisation step `q` of distances, in world units.
+    pub quant_step: f64,
+    /// Number of lifting steps (= number of subbands).
+    pub steps: u8,
+    /// Entropy coder: [`ENTROPY_ARITHMETIC`] or [`ENTROPY_RAW_DEFLATE`].
+    pub entropy: u8,
+    /// Most significant bit plane coded; the first pass codes this plane.
+    pub top_plane: u8,
+    /// How signs were decided (`SIGN_*`); informational.
+    pub sign_method: u8,
+    /// How coefficients were thresholded (`THRESHOLD_*`); informational.
+    pub threshold_mode: u8,
+    /// Bits 0–7 critical (a reader rejects unknown ones), bits 8–15 ignorable; all zero in 1.0.
+    pub flags: u16,
+}
+
+/// One BAND entry (spec §6): a subband of the layout, or the low-pass block when
+/// `axis == LOWPASS_AXIS`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SubbandEntry {
+    pub axis: u8,
+    /// Bit shift applied to this subband's coefficients before coding (≤ [`MAX_WEIGHT`]).
+    pub weight: u8,
+    pub start: [u32; 3],
+    pub size: [u32; 3],
+}
+
+/// One PASS entry (spec §7): a coding pass and the payload offset where it ends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PassEntry {
+    pub plane: u8,
+    /// [`PASS_SORTING`] or [`PASS_REFINEMENT`].
+    pub kind: u8,
+    /// Payload offset one past the pass's last byte.
+    pub end: u32,
+}
+
+fn u16_at(b: &[u8], at: usize) -> u16 {
+    u16::from_le_bytes([b[at], b[at + 1]])
+}
+
+fn u32_at(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+}
+
+fn f64_at(b: &[u8], at: usize) -> f64 {
+    let mut a = [0; 8];
+    a.copy_from_slice(&b[at..at + 8]);
+    f64::from_le_bytes(a)
+}
+
+impl Header {
+    /// The HEAD data, [`HEAD_LEN`] bytes (spec §5, Table 2).
+    pub fn encode(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(HEAD_LEN);
+        out.push(self.version_major);
+        out.push(self.version_minor);
+        out.extend_from_slice(&self.flags.to_le_bytes());
+        for d in self.dims {
+            out.extend_from_slice(&d.to_le_bytes());
+        }
+        for o in self.origin {
+            out.extend_from_slice(&o.to_le_bytes());
+        }
+        out.extend_from_slice(&self.cell.to_le_bytes());
+        out.extend_from_slice(&self.quant_step.to_le_bytes());
+        out.extend_from_slice(&[
+            self.steps,
+            self.entropy,
+            self.top_plane,
+            self.sign_method,
+            self.threshold_mode,
+            0,
+            0,
+            0,
+        ]);
+        debug_assert_eq!(out.len(), HEAD_LEN);
+        out
+    }
+
+    /// Parses HEAD data whose length the caller checked with [`head_len_ok`]; fields are
+    /// checked by [`Header::validate`].
+    pub(crate) fn decode(b: &[u8]) -> Result<Header> {
+        let h = Header {
+            version_major: b[0],
+            version_minor: b[1],
+            flags: u16_at(b, 2),
+            dims: [u32_at(b, 4), u32_at(b, 8), u32_at(b, 12)],
+            origin: [f64_at(b, 16), f64_at(b, 24), f64_at(b, 32)],
+            cell: f64_at(b, 40),
+            quant_step: f64_at(b, 48),
+            steps: b[56],
+            entropy: b[57],
+            top_plane: b[58],
+            sign_method: b[59],
+            threshold_mode: b[60],
+        };
+        if !newer_minor(h.version_minor) && b[61..64].iter().any(|&r| r != 0) {
+            return Err(Error::invalid(
+                "HEAD: reserved bytes 61..64 are not zero in a version 1.0 file",
+            ));
+        }
+        Ok(h)
+    }
+
+    /// Checks every field (spec §5) and returns the subband layout the header implies.
+    pub fn validate(&self) -> Result<Layout> {
+        check_version(self.version_major)?;
+        let unknown = self.flags & FLAGS_CRITICAL_MASK;
+        if unknown != 0 {
+            return Err(Error::NotSupported(format!(
+                "HEAD flags: critical bits {unknown:#06x} are not defined in version \
+                 {VERSION_MAJOR}.{VERSION_MINOR}"
+            )));
+        }
+        for (a, &d) in self.dims.iter().enumerate() {
+            if d == 0 {
+                return Err(Error::invalid(format!("HEAD dims[{a}] is zero")));
+            }
+        }
+        let [nx, ny, nz] = self.dims.map(|d| d as u64);
+        if nx * ny * nz > MAX_SAMPLES as u64 {
+            return Err(Error::TooLarge(format!(
+                "HEAD dims {nx}x{ny}x{nz} give more than {MAX_SAMPLES} samples"
+            )));
+        }
+        for (a, o) in self.origin.iter().enumerate() {
+            if !o.is_finite() {
+                return Err(Error::invalid(format!(
+                    "HEAD origin[{a}] is {o}, not finite"
+                )));
+            }
+        }
+        for (name, v) in [("cell", self.cell), ("quant_step", self.quant_step)] {
+            if !v.is_finite() || v <= 0.0 {
+                return Err(Error::invalid(format!(
+                    "HEAD {name} is {v}, not a finite positive number"
+                )));
+            }
+        }
+        if self.entropy > ENTROPY_RAW_DEFLATE {
+            return Err(Error::NotSupported(format!(
+                "HEAD entropy coder {} (known: 0 arithmetic, 1 raw+deflate)",
+                self.entropy
+            )));
+        }
+        if self.top_plane > MAX_PLANE {
+            return Err(Error::invalid(format!(
+                "HEAD top_plane is {}, more than {MAX_PLANE}",
+                self.top_plane
+            )));
+        }
+        let dims = self.dims.map(|d| d as usize);
+        Layout::new(dims, self.steps as usize)
+            .map_err(|e| Error::invalid(format!("HEAD steps: {e}")))
+    }
+
+    /// The sampling grid the header describes (call [`Header::validate`] first).
+    pub fn grid(&self) -> Grid {
+        Grid {
+            origin: self.origin,
+            h: self.cell,
+            dims: self.dims.map(|d| d as usize),
+        }
+    }
+}
+
+/// An error unless `major` is one this reader knows (spec §10).
+pub(crate) fn check_version(major: u8) -> Result<()> {
+    if major != VERSION_MAJOR {
+        return Err(Error::NotSupported(format!(
+            "HEAD version_major {major} (this reader knows {VERSION_MAJOR})"
+        )));
+    }
+    Ok(())
+}
+
+/// True for a minor version later than this library's: its reserved bytes are ignored.
+pub(crate) fn newer_minor(minor: u8) -> bool {
+    minor > VERSION_MINOR
+}
+
+/// Whether `len` is an acceptable HEAD data length for a file of `minor` (spec §5).
+pub(crate) fn head_len_ok(minor: u8, len: usize) -> bool {
+    if !newer_minor(minor) {
+        len == HEAD_LEN
+    } else {
+        (HEAD_LEN..=HEAD_MAX_LEN).contains(&len)
+    }
+}
+
+impl SubbandEntry {
+    /// The BAND table for `layout`: one entry per step, then the low-pass block;
+    /// `weights[j]` for subband `j` and `weights[layout.len()]` for the low-pass block
+    /// (missing weights are 0).
+    pub fn table(layout: &Layout, weights: &[u8]) -> Vec<SubbandEntry> {
+        let w = |j: usize| weights.get(j).copied().unwrap_or(0);
+        let conv = |v: [usize; 3]| v.map(|x| x as u32);
+        let mut out: Vec<SubbandEntry> = (0..layout.len())
+            .map(|j| {
+                let r = layout.subband(j);
+                SubbandEntry {
+                    axis: layout.steps[j].axis as u8,
+                    weight: w(j),
+                    start: conv(r.start),
+                    size: conv(r.size),
+                }
+            })
+            .collect();
+        let low = layout.lowpass();
+        out.push(SubbandEntry {
+            axis: LOWPASS_AXIS,
+            weight: w(layout.len()),
+            start: conv(low.start),
+            size: conv(low.size),
+        });
+        out
+    }
+}
+
+/// The BAND data (spec §6, Table 3).
+pub(crate) fn encode_band(entries: &[SubbandEntry]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(entries.len() * BAND_ENTRY_LEN);
+    for e in entries {
+        out.extend_from_slice(&[e.axis, e.weight, 0, 0]);
+        for v in e.start.iter().chain(&e.size) {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    out
+}
+
+/// Parses BAND data whose length is a multiple of [`BAND_ENTRY_LEN`].
+pub(crate) fn decode_band(b: &[u8], minor: u8) -> Result<Vec<SubbandEntry>> {
+    let mut out = Vec::with_capacity(b.len() / BAND_ENTRY_LEN);
+    for (i, e) in b.chunks_exact(BAND_ENTRY_LEN).enumerate() {
+        if !newer_minor(minor) && u16_at(e, 2) != 0 {
+            return Err(Error::invalid(format!(
+                "BAND entry {i}: reserved bytes are not zero"
+            )));
+        }
+        out.push(SubbandEntry {
+            axis: e[0],
+            weight: e[1],
+            start: [u32_at(e, 4), u32_at(e, 8), u32_at(e, 12)],
+            size: [u32_at(e, 16), u32_at(e, 20), u32_at(e, 24)],
+        });
+    }
+    Ok(out)
+}
+
+/// Checks that the table is exactly [`SubbandEntry::table`] of `layout` up to weights, and
+/// that weights are at most [`MAX_WEIGHT`] (spec §6).
+pub fn check_subbands(entries: &[SubbandEntry], layout: &Layout) -> Result<()> {
+    let want = SubbandEntry::table(layout, &[]);
+    if entries.len() != want.len() {
+        return Err(Error::invalid(format!(
+            "BAND has {} entries; steps = {} needs {} (one per step and the low-pass block)",
+            entries.len(),
+            layout.len(),
+            want.len()
+        )));
+    }
+    for (i, (e, w)) in entries.iter().zip(&want).enumerate() {
+        let what = if i == layout.len() {
+            "the low-pass block".to_string()
+        } else {
+            format!("subband {i}")
+        };
+        if e.axis != w.axis {
+            return Err(Error::invalid(format!(
+                "BAND entry {i} ({what}): axis is {}, the layout needs {}",
+                e.axis, w.axis
+            )));
+        }
+        if e.start != w.start || e.size != w.size {
+            return Err(Error::invalid(format!(
+                "BAND entry {i} ({what}): start {:?} size {:?} does not match the layout's \
+                 start {:?} size {:?}, so the table does not tile the volume",
+                e.start, e.size, w.start, w.size
+            )));
+        }
+        if e.weight > MAX_WEIGHT {
+            return Err(Error::invalid(format!(
+                "BAND entry {i} ({what}): weight {} is more than {MAX_WEIGHT}",
+                e.weight
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The PASS data (spec §7, Table 4).
+pub(crate) fn encode_pass(entries: &[PassEntry]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(entries.len() * PASS_ENTRY_LEN);
+    for e in entries {
+        out.extend_from_slice(&[e.plane, e.kind, 0, 0]);
+        out.extend_from_slice(&e.end.to_le_bytes());
+    }
+    out
+}
+
+/// Parses PASS data whose length is a multiple of [`PASS_ENTRY_LEN`].
+pub(crate) fn decode_pass(b: &[u8], minor: u8) -> Result<Vec<PassEntry>> {
+    let mut out = Vec::with_capacity(b.len() / PASS_ENTRY_LEN);
+    for (i, e) in b.chunks_exact(PASS_ENTRY_LEN).enumerate() {
+        if !newer_minor(minor) && u16_at(e, 2) != 0 {
+            return Err(Error::invalid(format!(
+                "PASS entry {i}: reserved bytes are not zero"
+            )));
+        }
+        out.push(PassEntry {
+            plane: e[0],
+            kind: e[1],
+            end: u32_at(e, 4),
+        });
+    }
+    Ok(out)
+}
+
+/// Most passes a file with `top_plane` can have: sorting and refinement per plane.
+pub fn max_passes(top_plane: u8) -> usize {
+    2 * (top_plane as usize + 1)
+}
+
+/// Checks that the pass index is a prefix of the canonical sequence sorting(t),
+/// refinement(t), sorting(t−1), …, refinement(0) for `t = top_plane`, with non-decreasing
+/// ends (spec §7).
+pub fn check_passes(passes: &[PassEntry], top_plane: u8) -> Result<()> {
+    if passes.len() > max_passes(top_plane) {
+        return Err(Error::invalid(format!(
+            "PASS has {} entries; top_plane {top_plane} allows at most {}",
+            passes.len(),
+            max_passes(top_plane)
+        )));
+    }
+    let mut prev_end = 0;
+    for (i, p) in passes.iter().enumerate() {
+        let plane = top_plane as usize - i / 2;
+        let kind = (i % 2) as u8;
+        if p.plane as usize != plane || p.kind != kind {
+            return Err(Error::invalid(format!(
+                "PASS entry {i}: plane {} kind {}, expected plane {plane} kind {kind} (passes \
+                 go sorting then refinement, one plane at a time down from top_plane \
+                 {top_plane})",
+                p.plane, p.kind
+            )));
+        }
+        if p.end < prev_end {
+            return Err(Error::invalid(format!(
+                "PASS entry {i}: end {} is before the previous pass's end {prev_end}",
+                p.end
+            )));
+        }
+        prev_end = p.end;
+    }
+    Ok(())
+}

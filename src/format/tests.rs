@@ -1,0 +1,420 @@
+//! Tests of the `.sdv` container against spec/SDV.md.
+
+use super::chunk::{crc, FRAMING};
+use super::header::*;
+use super::*;
+
+fn sample_header() -> Header {
+    Header {
+        version_major: VERSION_MAJOR,
+        version_minor: VERSION_MINOR,
+        dims: [7, 5, 9],
+        origin: [-1.5, 0.25, 3.0],
+        cell: 0.125,
+        quant_step: 1.0 / 1024.0,
+        steps: 4,
+        entropy: ENTROPY_ARITHMETIC,
+        top_plane: 3,
+        sign_method: SIGN_WINDING,
+        threshold_mode: THRESHOLD_DISTANCE,
+        flags: 0,
+    }
+}
+
+fn sample() -> SdvFile {
+    let header = sample_header();
+    let layout = header.validate().unwrap();
+    let subbands = SubbandEntry::table(&layout, &[0, 1, 2, 3, 4]);
+    // Seven of the eight passes of planes 3..0; pass 1 (refinement of the top plane) is empty.
+    let ends = [5, 5, 9, 14, 20, 27, 33];
+    let passes = ends
+        .iter()
+        .enumerate()
+        .map(|(i, &end)| PassEntry {
+            plane: 3 - (i / 2) as u8,
+            kind: (i % 2) as u8,
+            end,
+        })
+        .collect();
+    SdvFile {
+        header,
+        subbands,
+        passes,
+        payload: (0..36u8).map(|i| i.wrapping_mul(37) ^ 0x5A).collect(),
+        meta: Some("libsdv 0.1.0 --resolution 64".to_string()),
+    }
+}
+
+/// The chunks `write` would emit for `f`, to be edited and rebuilt with [`build`].
+fn chunks(f: &SdvFile) -> Vec<(ChunkTag, Vec<u8>)> {
+    let mut c = vec![
+        (HEAD, f.header.encode()),
+        (BAND, encode_band(&f.subbands)),
+        (PASS, encode_pass(&f.passes)),
+    ];
+    if let Some(m) = &f.meta {
+        c.push((META, m.as_bytes().to_vec()));
+    }
+    c.push((DATA, f.payload.clone()));
+    c
+}
+
+fn build(chunks: &[(ChunkTag, Vec<u8>)]) -> Vec<u8> {
+    let mut out = SIGNATURE.to_vec();
+    for (t, d) in chunks {
+        chunk::put(&mut out, *t, d);
+    }
+    out
+}
+
+fn invalid(bytes: &[u8], needle: &str) {
+    match read(bytes) {
+        Err(Error::Invalid(m)) => assert!(m.contains(needle), "{m:?} lacks {needle:?}"),
+        other => panic!("expected Invalid containing {needle:?}, got {other:?}"),
+    }
+}
+
+fn not_supported(bytes: &[u8], needle: &str) {
+    match read(bytes) {
+        Err(Error::NotSupported(m)) => assert!(m.contains(needle), "{m:?} lacks {needle:?}"),
+        other => panic!("expected NotSupported containing {needle:?}, got {other:?}"),
+    }
+}
+
+fn with_header(edit: impl FnOnce(&mut Header)) -> Vec<u8> {
+    let mut f = sample();
+    edit(&mut f.header);
+    write(&f)
+}
+
+/// Offset of the first byte of chunk `tag`'s framing in `bytes` written by `write`.
+fn chunk_offset(bytes: &[u8], tag: ChunkTag) -> usize {
+    let mut pos = SIGNATURE.len();
+    loop {
+        let len = u32::from_le_bytes(bytes[pos..pos + 4].try_into().unwrap()) as usize;
+        if bytes[pos + 4..pos + 8] == tag.0 {
+            return pos;
+        }
+        pos += len + FRAMING;
+    }
+}
+
+#[test]
+fn round_trip() {
+    let f = sample();
+    f.validate().unwrap();
+    let bytes = write(&f);
+    let r = read(&bytes).unwrap();
+    assert_eq!(r.file, f);
+    assert!(!r.truncated);
+    assert_eq!(r.payload_total, 36);
+    assert_eq!(r.passes_complete, 7);
+    assert_eq!(r.payload_offset, bytes.len() - 36 - 4);
+    // Without meta, and with no passes at all.
+    let mut g = sample();
+    g.meta = None;
+    g.passes.clear();
+    g.payload.clear();
+    assert_eq!(read(&write(&g)).unwrap().file, g);
+}
+
+#[test]
+fn layout_of_the_bytes() {
+    let f = sample();
+    let b = write(&f);
+    assert_eq!(b[..8], [0x8D, b'S', b'D', b'V', 0x0D, 0x0A, 0x1A, 0x0A]);
+    assert_eq!(b[8..16], [64, 0, 0, 0, b'H', b'E', b'A', b'D']);
+    assert_eq!(b[16..18], [1, 0]); // version 1.0
+    assert_eq!(b[20..24], 7u32.to_le_bytes()); // dims[0] at HEAD offset 4
+    assert_eq!(b[16 + 56], 4); // steps at HEAD offset 56
+    let band = 8 + FRAMING + HEAD_LEN;
+    assert_eq!(b[band..band + 8], [140, 0, 0, 0, b'B', b'A', b'N', b'D']);
+    // The low-pass entry: axis 255 and weight 4.
+    let low = band + 8 + 4 * BAND_ENTRY_LEN;
+    assert_eq!(b[low..low + 2], [LOWPASS_AXIS, 4]);
+    let total = 8 + 5 * FRAMING + HEAD_LEN + 140 + 7 * 8 + f.meta.unwrap().len() + 36;
+    assert_eq!(b.len(), total);
+}
+
+#[test]
+fn write_is_deterministic() {
+    let f = sample();
+    let a = write(&f);
+    assert_eq!(a, write(&f.clone()));
+    assert_eq!(write(&read(&a).unwrap().file), a);
+}
+
+#[test]
+fn every_prefix_is_truncated_or_short() {
+    let f = sample();
+    let bytes = write(&f);
+    let off = read(&bytes).unwrap().payload_offset;
+    for n in 0..=bytes.len() {
+        let prefix = &bytes[..n];
+        if n < off {
+            let m = match read(prefix) {
+                Err(Error::Invalid(m)) => m,
+                other => panic!("prefix {n}: {other:?}"),
+            };
+            assert!(m.contains("shorter than its header"), "prefix {n}: {m}");
+            let need: usize = m
+                .split("at least ")
+                .nth(1)
+                .and_then(|s| s.split(' ').next())
+                .and_then(|s| s.parse().ok())
+                .unwrap_or_else(|| panic!("prefix {n}: no byte count in {m}"));
+            assert!(
+                need > n && need <= off,
+                "prefix {n}: need {need}, header {off}"
+            );
+        } else {
+            let r = read(prefix).unwrap_or_else(|e| panic!("prefix {n}: {e}"));
+            let have = (n - off).min(36);
+            assert_eq!(r.truncated, n < bytes.len(), "prefix {n}");
+            assert_eq!(r.file.payload, f.payload[..have], "prefix {n}");
+            assert_eq!(r.payload_total, 36);
+            let done = f.passes.iter().filter(|p| p.end as usize <= have).count();
+            assert_eq!(r.passes_complete, done, "prefix {n}");
+        }
+    }
+    // Only DATA's CRC is missing: the payload is whole but the file still counts as truncated.
+    let r = read(&bytes[..bytes.len() - 2]).unwrap();
+    assert!(r.truncated);
+    assert_eq!(r.passes_complete, 7);
+    assert_eq!(r.file.payload, f.payload);
+}
+
+#[test]
+fn bad_signature() {
+    let mut b = write(&sample());
+    b[0] = 0x89;
+    invalid(&b, "signature");
+    let mut b = write(&sample());
+    b[4] = b'\n'; // CR LF translated to LF LF
+    invalid(&b, "signature");
+    invalid(b"SDV", "signature");
+}
+
+#[test]
+fn versions() {
+    not_supported(&with_header(|h| h.version_major = 2), "version_major 2");
+    not_supported(&with_header(|h| h.version_major = 0), "version_major 0");
+    // A newer minor is read, and its longer HEAD and non-zero reserved bytes are ignored.
+    let f = sample();
+    let mut c = chunks(&f);
+    c[0].1[1] = 7;
+    c[0].1[62] = 1;
+    c[0].1.extend_from_slice(&[9; 16]);
+    let r = read(&build(&c)).unwrap();
+    assert_eq!(r.file.header.version_minor, 7);
+    assert_eq!(r.file.payload, f.payload);
+    // In 1.0 the HEAD is exactly 64 bytes and its reserved bytes are zero.
+    let mut c = chunks(&f);
+    c[0].1.push(0);
+    invalid(&build(&c), "HEAD data length 65");
+    let mut c = chunks(&f);
+    c[0].1[63] = 1;
+    invalid(&build(&c), "reserved");
+}
+
+#[test]
+fn header_fields() {
+    invalid(&with_header(|h| h.dims[1] = 0), "dims[1] is zero");
+    match read(&with_header(|h| h.dims = [u32::MAX; 3])) {
+        Err(Error::TooLarge(m)) => assert!(m.contains("dims"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    match read(&with_header(|h| h.dims = [65536, 32769, 1])) {
+        Err(Error::TooLarge(m)) => assert!(m.contains("dims"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    invalid(&with_header(|h| h.cell = 0.0), "cell");
+    invalid(&with_header(|h| h.cell = -1.0), "cell");
+    invalid(&with_header(|h| h.cell = f64::NAN), "cell");
+    invalid(&with_header(|h| h.quant_step = f64::INFINITY), "quant_step");
+    invalid(&with_header(|h| h.quant_step = 0.0), "quant_step");
+    invalid(&with_header(|h| h.origin[2] = f64::NAN), "origin[2]");
+    invalid(&with_header(|h| h.top_plane = 32), "top_plane");
+    invalid(
+        &with_header(|h| {
+            h.dims = [4, 4, 4];
+            h.steps = 9;
+        }),
+        "steps",
+    );
+    not_supported(&with_header(|h| h.entropy = 2), "entropy");
+    not_supported(&with_header(|h| h.flags = 1), "flags");
+    // Ignorable flag bits and unknown informational codes are accepted.
+    let b = with_header(|h| {
+        h.flags = 0x8000;
+        h.sign_method = 200;
+    });
+    assert_eq!(read(&b).unwrap().file.header.flags, 0x8000);
+}
+
+#[test]
+fn subband_table() {
+    let bad = |edit: &dyn Fn(&mut Vec<SubbandEntry>), needle: &str| {
+        let mut f = sample();
+        edit(&mut f.subbands);
+        invalid(&write(&f), needle);
+        match f.validate() {
+            Err(Error::Invalid(m)) => assert!(m.contains(needle), "{m}"),
+            other => panic!("{other:?}"),
+        }
+    };
+    bad(&|s| s[1].axis = 0, "axis");
+    bad(&|s| s[4].axis = 2, "axis");
+    bad(&|s| s[2].start[2] += 1, "tile");
+    bad(&|s| s[4].size[0] -= 1, "tile");
+    bad(&|s| s[3].weight = 32, "weight");
+    // A count that does not match steps is caught by the BAND length.
+    let mut f = sample();
+    f.subbands.pop();
+    invalid(&write(&f), "steps = 4 needs 5 entries");
+    match f.validate() {
+        Err(Error::Invalid(m)) => assert!(m.contains("entries"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    // Reserved bytes of an entry.
+    let mut c = chunks(&sample());
+    c[1].1[2] = 1;
+    invalid(&build(&c), "BAND entry 0: reserved");
+}
+
+#[test]
+fn pass_index() {
+    let bad = |edit: &dyn Fn(&mut SdvFile), needle: &str| {
+        let mut f = sample();
+        edit(&mut f);
+        invalid(&write(&f), needle);
+    };
+    bad(&|f| f.passes[3].end = 4, "end 4 is before");
+    bad(&|f| f.passes[6].end = 37, "beyond the DATA length 36");
+    bad(&|f| f.passes[0].plane = 2, "PASS entry 0: plane 2");
+    bad(&|f| f.passes[2].plane = 3, "PASS entry 2: plane 3");
+    bad(&|f| f.passes[1].kind = 0, "kind");
+    bad(
+        &|f| {
+            f.passes.push(PassEntry {
+                plane: 0,
+                kind: 1,
+                end: 36,
+            });
+            f.passes.push(PassEntry {
+                plane: 0,
+                kind: 0,
+                end: 36,
+            });
+        },
+        "PASS data length 72",
+    );
+    let mut c = chunks(&sample());
+    c[2].1[3] = 1;
+    invalid(&build(&c), "PASS entry 0: reserved");
+}
+
+#[test]
+fn crc_errors_name_the_chunk() {
+    let f = sample();
+    let good = write(&f);
+    for tag in [HEAD, BAND, PASS, META, DATA] {
+        let mut b = good.clone();
+        let at = chunk_offset(&b, tag);
+        b[at + 9] ^= 0x40; // a data byte (or, for DATA, a payload byte)
+        invalid(&b, &format!("{tag} chunk at byte {at}: CRC mismatch"));
+    }
+    // A wrong stored CRC on DATA itself.
+    let mut b = good.clone();
+    let n = b.len();
+    b[n - 1] ^= 1;
+    invalid(&b, "DATA chunk");
+}
+
+#[test]
+fn chunk_lengths() {
+    let good = write(&sample());
+    // A length far beyond the file is malformed, not truncation.
+    for tag in [HEAD, BAND, PASS, META] {
+        let mut b = good.clone();
+        let at = chunk_offset(&b, tag);
+        b[at..at + 4].copy_from_slice(&0xFFFF_FF00u32.to_le_bytes());
+        invalid(&b, &format!("{tag} chunk at byte {at}"));
+        invalid(&b, "data length");
+    }
+    // A plausible ancillary length that runs past the end reads as a short prefix.
+    let mut c = chunks(&sample());
+    c.insert(3, (ChunkTag(*b"thmb"), vec![1; 100]));
+    let b = build(&c);
+    let at = chunk_offset(&b, ChunkTag(*b"thmb"));
+    invalid(&b[..at + 50], "shorter than its header");
+    // A 32 MiB ancillary chunk is over the limit.
+    let mut b = good.clone();
+    let at = chunk_offset(&b, META);
+    b[at..at + 4].copy_from_slice(&(1u32 << 25).to_le_bytes());
+    invalid(&b, "more than");
+}
+
+#[test]
+fn chunk_order() {
+    let f = sample();
+    let c = chunks(&f);
+    let (head, band, pass, meta, data) = (&c[0], &c[1], &c[2], &c[3], &c[4]);
+    let order =
+        |list: &[&(ChunkTag, Vec<u8>)]| build(&list.iter().map(|&x| x.clone()).collect::<Vec<_>>());
+    invalid(
+        &order(&[band, head, pass, data]),
+        "first chunk must be HEAD",
+    );
+    invalid(
+        &order(&[meta, head, band, pass, data]),
+        "first chunk must be HEAD",
+    );
+    invalid(
+        &order(&[head, pass, band, data]),
+        "PASS must come after BAND",
+    );
+    invalid(&order(&[head, band, pass, band, data]), "duplicate BAND");
+    invalid(&order(&[head, band, band, pass, data]), "duplicate BAND");
+    invalid(&order(&[head, head, band, pass, data]), "duplicate HEAD");
+    invalid(&order(&[head, band, pass, pass, data]), "duplicate PASS");
+    invalid(
+        &order(&[head, band, meta, pass, meta, data]),
+        "duplicate meta",
+    );
+    invalid(&order(&[head, band, data]), "DATA must come after");
+    let mut b = order(&[head, band, pass, data]);
+    b.extend_from_slice(&[0; 3]);
+    invalid(&b, "3 bytes after the DATA chunk");
+    // meta may sit anywhere between HEAD and DATA.
+    let r = read(&order(&[head, meta, band, pass, data])).unwrap();
+    assert_eq!(r.file, f);
+}
+
+#[test]
+fn unknown_chunks() {
+    let f = sample();
+    let mut c = chunks(&f);
+    c.insert(2, (ChunkTag(*b"ziPs"), vec![7; 33]));
+    c.insert(1, (ChunkTag(*b"xtra"), Vec::new()));
+    let r = read(&build(&c)).unwrap();
+    assert_eq!(r.file, f);
+    let mut c = chunks(&f);
+    c.insert(3, (ChunkTag(*b"Zipx"), vec![1, 2, 3]));
+    not_supported(&build(&c), "Zipx chunk at byte");
+    let mut c = chunks(&f);
+    c.insert(3, (ChunkTag(*b"ab1c"), Vec::new()));
+    invalid(&build(&c), "not four ASCII letters");
+    let mut c = chunks(&f);
+    c[3].1 = vec![0xFF, 0xFE];
+    invalid(&build(&c), "not UTF-8");
+}
+
+#[test]
+fn crc_covers_tag_and_data() {
+    let b = write(&sample());
+    let at = chunk_offset(&b, PASS);
+    let len = 7 * PASS_ENTRY_LEN;
+    let stored = u32::from_le_bytes(b[at + 8 + len..at + 12 + len].try_into().unwrap());
+    assert_eq!(stored, crc(PASS, &b[at + 8..at + 8 + len]));
+}
