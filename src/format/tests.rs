@@ -353,6 +353,15 @@ fn chunk_lengths() {
     let at = chunk_offset(&b, META);
     b[at..at + 4].copy_from_slice(&(1u32 << 25).to_le_bytes());
     invalid(&b, "more than");
+    // DATA may declare more than is present: that is truncation, and nothing is reserved for it.
+    let mut b = good.clone();
+    let at = chunk_offset(&b, DATA);
+    b[at..at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
+    let r = read(&b).unwrap();
+    assert!(r.truncated);
+    assert_eq!(r.payload_total, u32::MAX as usize);
+    assert_eq!(r.file.payload.len(), 36 + 4); // the old CRC now reads as payload
+    assert_eq!(r.passes_complete, 7);
 }
 
 #[test]
@@ -417,4 +426,87 @@ fn crc_covers_tag_and_data() {
     let len = 7 * PASS_ENTRY_LEN;
     let stored = u32::from_le_bytes(b[at + 8 + len..at + 12 + len].try_into().unwrap());
     assert_eq!(stored, crc(PASS, &b[at + 8..at + 8 + len]));
+}
+
+#[test]
+fn head_offsets_match_the_spec_table() {
+    let h = Header {
+        version_major: 1,
+        version_minor: 2,
+        dims: [0x0403_0201, 0x0807_0605, 0x0C0B_0A09],
+        origin: [1.0, 2.0, 3.0],
+        cell: 4.0,
+        quant_step: 5.0,
+        steps: 0xA1,
+        entropy: 0xA2,
+        top_plane: 0xA3,
+        sign_method: 0xA4,
+        threshold_mode: 0xA5,
+        flags: 0xBBAA,
+    };
+    let b = h.encode();
+    assert_eq!(b.len(), HEAD_LEN);
+    assert_eq!(b[..4], [1, 2, 0xAA, 0xBB]);
+    assert_eq!(b[4..16], [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]);
+    for (i, v) in [1.0f64, 2.0, 3.0, 4.0, 5.0].iter().enumerate() {
+        assert_eq!(b[16 + 8 * i..24 + 8 * i], v.to_le_bytes());
+    }
+    assert_eq!(b[56..64], [0xA1, 0xA2, 0xA3, 0xA4, 0xA5, 0, 0, 0]);
+    assert_eq!(Header::decode(&b).unwrap(), h);
+}
+
+#[test]
+fn spec_example_layout() {
+    // spec/SDV.md §12.1, dims (7, 5, 9) and 4 steps.
+    let t = SubbandEntry::table(&Layout::new([7, 5, 9], 4).unwrap(), &[]);
+    let rows: Vec<_> = t.iter().map(|e| (e.axis, e.start, e.size)).collect();
+    assert_eq!(
+        rows,
+        [
+            (0, [4, 0, 0], [3, 5, 9]),
+            (1, [0, 3, 0], [4, 2, 9]),
+            (2, [0, 0, 5], [4, 3, 4]),
+            (0, [2, 0, 0], [2, 3, 5]),
+            (LOWPASS_AXIS, [0, 0, 0], [2, 3, 5]),
+        ]
+    );
+}
+
+#[test]
+fn mutations_never_panic_and_agree_with_validate() {
+    let f = sample();
+    let check = |bytes: &[u8]| {
+        if let Ok(r) = read(bytes) {
+            assert!(r.file.payload.len() <= r.payload_total);
+            assert!(r.passes_complete <= r.file.passes.len());
+            if !r.truncated {
+                r.file.validate().unwrap();
+            }
+        }
+    };
+    // Raw byte damage anywhere (mostly caught by the CRCs).
+    let good = write(&f);
+    for i in 0..good.len() {
+        for x in [0x01, 0x80, 0xFF] {
+            let mut b = good.clone();
+            b[i] ^= x;
+            check(&b);
+        }
+    }
+    // Damage inside chunk data with the CRC recomputed, so the field checks must catch it.
+    let base = chunks(&f);
+    let mut accepted = 0;
+    for c in 0..base.len() {
+        for i in 0..base[c].1.len() {
+            for x in [0x01, 0x80, 0xFF] {
+                let mut m = base.clone();
+                m[c].1[i] ^= x;
+                let b = build(&m);
+                check(&b);
+                accepted += read(&b).is_ok() as usize;
+            }
+        }
+    }
+    // Weights, informational codes, origin bits, meta text and payload bytes may change freely.
+    assert!(accepted > 0);
 }
