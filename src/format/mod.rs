@@ -43,9 +43,24 @@ pub struct Read {
 }
 
 impl SdvFile {
-    /// Checks header, subband table and pass index as [`read`] would, and that every pass
-    /// ends within the payload; returns the layout.
+    /// Checks header, subband table and pass index as [`read`] would, that every pass ends
+    /// within the payload, and that payload and `meta` fit their chunks; returns the layout.
     pub fn validate(&self) -> Result<Layout> {
+        if u32::try_from(self.payload.len()).is_err() {
+            return Err(Error::TooLarge(format!(
+                "payload of {} bytes does not fit a DATA chunk (at most {} bytes)",
+                self.payload.len(),
+                u32::MAX
+            )));
+        }
+        if let Some(m) = &self.meta {
+            if m.len() > MAX_CHUNK_LEN as usize {
+                return Err(Error::TooLarge(format!(
+                    "meta text of {} bytes is more than the {MAX_CHUNK_LEN} allowed",
+                    m.len()
+                )));
+            }
+        }
         let layout = self.header.validate()?;
         header::check_subbands(&self.subbands, &layout)?;
         header::check_passes(&self.passes, self.header.top_plane)?;
@@ -175,73 +190,7 @@ pub fn read(bytes: &[u8]) -> Result<Read> {
         if tag == DATA {
             return read_data(st, bytes, pos, len);
         }
-        // Order (spec §4.3) and the length each chunk type allows, before reading its data.
-        let mut expect_len = len as usize;
-        let bad_len = match tag {
-            HEAD => {
-                if st.header.is_some() {
-                    return Err(Error::invalid(format!("{at}: duplicate HEAD")));
-                }
-                if let Some(&major) = present.first() {
-                    header::check_version(major)?;
-                }
-                match present.get(1) {
-                    Some(&minor) if !header::head_len_ok(minor, len as usize) => Some(format!(
-                        "HEAD data length {len} is wrong for version 1.{minor} (1.0 has \
-                         {HEAD_LEN} bytes, later minors at most {})",
-                        header::HEAD_MAX_LEN
-                    )),
-                    Some(_) => None,
-                    None => {
-                        expect_len = HEAD_LEN;
-                        None
-                    }
-                }
-            }
-            BAND => {
-                if st.subbands.is_some() {
-                    return Err(Error::invalid(format!("{at}: duplicate BAND")));
-                }
-                let steps = st.header.as_ref().map_or(0, |(h, _)| h.steps as usize);
-                (len as usize != BAND_ENTRY_LEN * (steps + 1)).then(|| {
-                    format!(
-                        "BAND data length {len}: steps = {steps} needs {} entries of \
-                         {BAND_ENTRY_LEN} bytes (one per step and the low-pass block)",
-                        steps + 1
-                    )
-                })
-            }
-            PASS => {
-                if st.passes.is_some() {
-                    return Err(Error::invalid(format!("{at}: duplicate PASS")));
-                }
-                if st.subbands.is_none() {
-                    return Err(Error::invalid(format!("{at}: PASS must come after BAND")));
-                }
-                let top = st.header.as_ref().map_or(0, |(h, _)| h.top_plane);
-                let max = header::max_passes(top);
-                (len as usize % PASS_ENTRY_LEN != 0 || len as usize > PASS_ENTRY_LEN * max).then(
-                    || {
-                        format!(
-                            "PASS data length {len}: must be a multiple of {PASS_ENTRY_LEN} \
-                             and, with top_plane {top}, hold at most {max} entries"
-                        )
-                    },
-                )
-            }
-            META if st.meta.is_some() => {
-                return Err(Error::invalid(format!("{at}: duplicate meta")));
-            }
-            t if t.is_critical() => {
-                return Err(Error::NotSupported(format!("{at}: unknown critical chunk")));
-            }
-            _ => (len > MAX_CHUNK_LEN).then(|| {
-                format!("{tag} data length {len} is more than the {MAX_CHUNK_LEN} allowed")
-            }),
-        };
-        if let Some(msg) = bad_len {
-            return Err(Error::invalid(format!("{at}: {msg}")));
-        }
+        let expect_len = admit(&st, tag, len, present, &at)?;
         let end = data_start.saturating_add(len as usize);
         if bytes.len() < end.saturating_add(4) {
             let need = data_start + expect_len + 4 + st.min_rest(tag);
@@ -256,36 +205,112 @@ pub fn read(bytes: &[u8]) -> Result<Read> {
                 "{at}: CRC mismatch (stored {stored:08X}, computed {computed:08X})"
             )));
         }
-        let minor = st.header.as_ref().map_or(0, |(h, _)| h.version_minor);
-        match tag {
-            HEAD => {
-                let h = Header::decode(data)?;
-                let layout = h.validate()?;
-                st.header = Some((h, layout));
-            }
-            BAND => {
-                let e = header::decode_band(data, minor)?;
-                if let Some((_, layout)) = &st.header {
-                    header::check_subbands(&e, layout)?;
-                }
-                st.subbands = Some(e);
-            }
-            PASS => {
-                let p = header::decode_pass(data, minor)?;
-                if let Some((h, _)) = &st.header {
-                    header::check_passes(&p, h.top_plane)?;
-                }
-                st.passes = Some(p);
-            }
-            META => {
-                let s = std::str::from_utf8(data)
-                    .map_err(|e| Error::invalid(format!("{at}: text is not UTF-8: {e}")))?;
-                st.meta = Some(s.to_string());
-            }
-            _ => {} // ancillary, skipped
-        }
+        accept(&mut st, tag, data, &at)?;
         pos = end + 4;
     }
+}
+
+/// Checks that chunk `tag` may come next (spec §4.3) and that its declared `len` is one its
+/// type allows (§4.1, §5–§7), before any of its data is read; returns the data length to
+/// assume when the file ends inside the chunk.
+fn admit(st: &State, tag: ChunkTag, len: u32, present: &[u8], at: &str) -> Result<usize> {
+    let mut expect_len = len as usize;
+    let bad_len = match tag {
+        HEAD => {
+            if st.header.is_some() {
+                return Err(Error::invalid(format!("{at}: duplicate HEAD")));
+            }
+            if let Some(&major) = present.first() {
+                header::check_version(major)?;
+            }
+            match present.get(1) {
+                Some(&minor) if !header::head_len_ok(minor, len as usize) => Some(format!(
+                    "HEAD data length {len} is wrong for version 1.{minor} (1.0 has \
+                     {HEAD_LEN} bytes, later minors at most {})",
+                    header::HEAD_MAX_LEN
+                )),
+                Some(_) => None,
+                None => {
+                    expect_len = HEAD_LEN;
+                    None
+                }
+            }
+        }
+        BAND => {
+            if st.subbands.is_some() {
+                return Err(Error::invalid(format!("{at}: duplicate BAND")));
+            }
+            let steps = st.header.as_ref().map_or(0, |(h, _)| h.steps as usize);
+            (len as usize != BAND_ENTRY_LEN * (steps + 1)).then(|| {
+                format!(
+                    "BAND data length {len}: steps = {steps} needs {} entries of \
+                     {BAND_ENTRY_LEN} bytes (one per step and the low-pass block)",
+                    steps + 1
+                )
+            })
+        }
+        PASS => {
+            if st.passes.is_some() {
+                return Err(Error::invalid(format!("{at}: duplicate PASS")));
+            }
+            if st.subbands.is_none() {
+                return Err(Error::invalid(format!("{at}: PASS must come after BAND")));
+            }
+            let top = st.header.as_ref().map_or(0, |(h, _)| h.top_plane);
+            let max = header::max_passes(top);
+            (len as usize % PASS_ENTRY_LEN != 0 || len as usize > PASS_ENTRY_LEN * max).then(|| {
+                format!(
+                    "PASS data length {len}: must be a multiple of {PASS_ENTRY_LEN} \
+                     and, with top_plane {top}, hold at most {max} entries"
+                )
+            })
+        }
+        META if st.meta.is_some() => {
+            return Err(Error::invalid(format!("{at}: duplicate meta")));
+        }
+        t if t.is_critical() => {
+            return Err(Error::NotSupported(format!("{at}: unknown critical chunk")));
+        }
+        _ => (len > MAX_CHUNK_LEN)
+            .then(|| format!("{tag} data length {len} is more than the {MAX_CHUNK_LEN} allowed")),
+    };
+    match bad_len {
+        Some(msg) => Err(Error::invalid(format!("{at}: {msg}"))),
+        None => Ok(expect_len),
+    }
+}
+
+/// Parses and checks the data of a chunk whose CRC matched, adding it to `st`.
+fn accept(st: &mut State, tag: ChunkTag, data: &[u8], at: &str) -> Result<()> {
+    let minor = st.header.as_ref().map_or(0, |(h, _)| h.version_minor);
+    match tag {
+        HEAD => {
+            let h = Header::decode(data)?;
+            let layout = h.validate()?;
+            st.header = Some((h, layout));
+        }
+        BAND => {
+            let e = header::decode_band(data, minor)?;
+            if let Some((_, layout)) = &st.header {
+                header::check_subbands(&e, layout)?;
+            }
+            st.subbands = Some(e);
+        }
+        PASS => {
+            let p = header::decode_pass(data, minor)?;
+            if let Some((h, _)) = &st.header {
+                header::check_passes(&p, h.top_plane)?;
+            }
+            st.passes = Some(p);
+        }
+        META => {
+            let s = std::str::from_utf8(data)
+                .map_err(|e| Error::invalid(format!("{at}: text is not UTF-8: {e}")))?;
+            st.meta = Some(s.to_string());
+        }
+        _ => {} // ancillary, skipped
+    }
+    Ok(())
 }
 
 /// Reads the DATA chunk at `pos` with declared length `len` (spec §8).
