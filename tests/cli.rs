@@ -1,0 +1,100 @@
+//! The `sdv` command: bad input gives one clear error line and exit status 1, and leaves no
+//! output file behind.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn sdv(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_sdv"))
+        .args(args)
+        .output()
+        .expect("run sdv");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn data(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+        .to_string_lossy()
+        .into_owned()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sdv-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Runs `sdv remesh` on `input` and checks the single error line mentions every `needle`.
+fn fails(input: &str, extra: &[&str], needles: &[&str]) {
+    let dir = scratch("out");
+    let out = dir.join("out.ply");
+    let out_s = out.to_string_lossy().into_owned();
+    let mut args = vec!["remesh", input, "-o", &out_s];
+    args.extend_from_slice(extra);
+    let (code, _, err) = sdv(&args);
+    assert_eq!(code, 1, "{args:?}: {err}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "one error line expected: {err}");
+    assert!(lines[0].starts_with("sdv: error: "), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: {err:?} should mention {n:?}");
+    }
+    assert!(!out.exists(), "no output may be left behind");
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "no temp files either");
+}
+
+#[test]
+fn bad_inputs_give_one_clear_error() {
+    let dir = scratch("in");
+    let write = |name: &str, text: &[u8]| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_string_lossy().into_owned()
+    };
+    fails("/nonexistent/horse.ply", &[], &["/nonexistent/horse.ply"]);
+    let unknown = write("mesh.xyz", b"1 2 3\n");
+    fails(&unknown, &[], &["mesh.xyz", "xyz"]);
+    let truncated = write(
+        "short.ply",
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n\
+          property float y\nproperty float z\nend_header\n\x00\x00",
+    );
+    fails(&truncated, &[], &["short.ply"]);
+    let nan = write("nan.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\nnan 1 0\n3 0 1 2\n");
+    fails(&nan, &[], &["nan.off", "non-finite"]);
+    let empty = write("empty.obj", b"# nothing\n");
+    fails(&empty, &[], &["empty.obj"]);
+    let flat = write("point.off", b"OFF\n3 1 0\n1 1 1\n1 1 1\n1 1 1\n3 0 1 2\n");
+    fails(&flat, &[], &["point.off", "degenerate"]);
+    let bunny = data("bunny_npm.ply");
+    fails(&bunny, &["--resolution", "0"], &["resolution 0"]);
+    fails(&bunny, &["--resolution", "200000"], &["too large"]);
+    fails(&bunny, &["--cell=-1"], &["cell width"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn remesh_then_compare() {
+    let dir = scratch("ok");
+    let out = dir.join("eight.ply");
+    let out_s = out.to_string_lossy().into_owned();
+    let input = data("eight_cgal.off");
+    let (code, stdout, err) = sdv(&["remesh", &input, "-o", &out_s, "--resolution", "48"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("updates per sample"), "{stdout}");
+    let (code, json, err) = sdv(&["compare", &input, &out_s, "--json", "--samples", "20000"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let psnr = v["psnr"].as_f64().unwrap();
+    assert!(psnr > 45.0 && psnr < 90.0, "{psnr}");
+    let (code, info, _) = sdv(&["info", &out_s]);
+    assert_eq!(code, 0);
+    assert!(info.contains("genus 2"), "{info}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
