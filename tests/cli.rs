@@ -74,7 +74,7 @@ fn bad_inputs_give_one_clear_error() {
     fails(&flat, &[], &["point.off", "degenerate"]);
     let bunny = data("bunny_npm.ply");
     fails(&bunny, &["--resolution", "0"], &["resolution 0"]);
-    fails(&bunny, &["--resolution", "200000"], &["too large"]);
+    fails(&bunny, &["--resolution", "200000"], &["too large", "bunny_npm.ply"]);
     fails(&bunny, &["--cell=-1"], &["cell width"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }

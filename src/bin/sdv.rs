@@ -141,10 +141,18 @@ fn grid_for(mesh: &Mesh, sizing: Sizing, name: &Path) -> Result<Grid> {
     let (lo, hi) = mesh
         .bounds()
         .ok_or_else(|| Error::invalid(format!("{}: mesh has no triangles", name.display())))?;
-    Grid::around(lo, hi, sizing).map_err(|e| match e {
-        Error::Invalid(m) => Error::invalid(format!("{}: {m}", name.display())),
+    Grid::around(lo, hi, sizing).map_err(|e| named(name, e))
+}
+
+/// Puts the input's name in front of an error that does not name it yet.
+fn named(path: &Path, e: Error) -> Error {
+    let p = path.display().to_string();
+    match e {
+        Error::Invalid(m) if !m.contains(&p) => Error::Invalid(format!("{p}: {m}")),
+        Error::TooLarge(m) if !m.contains(&p) => Error::TooLarge(format!("{p}: {m}")),
+        Error::NotSupported(m) if !m.contains(&p) => Error::NotSupported(format!("{p}: {m}")),
         other => other,
-    })
+    }
 }
 
 fn distance(
@@ -196,7 +204,7 @@ fn run(command: Command) -> Result<()> {
             let g = grid_for(&m, grid.sizing(), &input)?;
             print_grid(&g);
             let opts = grid.options();
-            let (vol, stats) = distance(&m, &g, &opts)?;
+            let (vol, stats) = distance(&m, &g, &opts).map_err(|e| named(&input, e))?;
             print_distance(&stats, opts.sign);
             libsdv::export::nrrd::write(&output, &vol)?;
             println!("wrote         {}", output.display());
@@ -210,7 +218,7 @@ fn run(command: Command) -> Result<()> {
             let g = grid_for(&m, grid.sizing(), &input)?;
             print_grid(&g);
             let opts = grid.options();
-            let (vol, stats) = distance(&m, &g, &opts)?;
+            let (vol, stats) = distance(&m, &g, &opts).map_err(|e| named(&input, e))?;
             print_distance(&stats, opts.sign);
             let t = Instant::now();
             let out = stage("marching cubes", || surface::extract_mesh(&vol));
@@ -276,7 +284,7 @@ fn run(command: Command) -> Result<()> {
             let g = grid_for(&m, Sizing::Resolution(resolution), name)?;
             print_grid(&g);
             let opts = DistanceOptions::default();
-            let (vol, stats) = distance(&m, &g, &opts)?;
+            let (vol, stats) = distance(&m, &g, &opts).map_err(|e| named(name, e))?;
             print_distance(&stats, opts.sign);
             let t = Instant::now();
             let out = surface::extract_mesh(&vol);
