@@ -6,6 +6,7 @@
 //! a wavelet transform and a distance-based threshold keep what shapes the surface, and a
 //! zerotree coder writes the bits most important first.
 
+pub mod codec;
 pub mod coder;
 pub mod distance;
 pub mod error;

@@ -36,6 +36,8 @@ pub const SIGN_SCALAR: u8 = 255;
 pub const THRESHOLD_NONE: u8 = 0;
 /// `threshold_mode`: distance-based thresholding by support radius (V.B). Informational.
 pub const THRESHOLD_DISTANCE: u8 = 1;
+/// `threshold_mode`: the sphere test, then the stricter support-box test (V.B). Informational.
+pub const THRESHOLD_SUPPORT: u8 = 2;
 
 /// `flags` bits a reader must understand (bits 0–7; none defined in 1.0).
 pub const FLAGS_CRITICAL_MASK: u16 = 0x00FF;

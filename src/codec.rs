@@ -1,0 +1,338 @@
+//! The whole codec: a mesh or distance volume in, `.sdv` bytes out, and any prefix of those
+//! bytes back to a distance volume at any resolution level. Each step calls one stage:
+//! [`distance`](crate::distance) → [`quantize`] → [`lifting`] → [`threshold`] →
+//! [`coder`] → [`format`], and back.
+
+use crate::coder::{self, CoderOptions, Entropy, PassKind};
+use crate::distance::{mesh_distance, DistanceOptions, DistanceStats, SignMethod};
+use crate::format::{self, header, Header, PassEntry, SdvFile, SubbandEntry};
+use crate::threshold::{threshold, ThresholdMode, ThresholdStats};
+use crate::volume::Sizing;
+use crate::wavelet::{lifting, quantize, Layout};
+use crate::{Error, Grid, Mesh, Result, Volume};
+use std::time::{Duration, Instant};
+
+/// Everything an encoder can be told.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EncodeOptions {
+    /// Grid for a mesh (ignored when encoding a volume).
+    pub sizing: Sizing,
+    pub sign: SignMethod,
+    /// Quantisation step `q` as a fraction of the cell width.
+    pub quant: f64,
+    pub threshold: ThresholdMode,
+    pub entropy: Entropy,
+    /// Largest file size in bytes; the payload is cut at the pass or byte that fits.
+    pub max_bytes: Option<usize>,
+    /// Lifting steps; `None` picks the most levels that leave a low-pass block of ≥ 2 samples.
+    pub steps: Option<usize>,
+    /// Bit shift per subband then the low-pass block; empty means all zero.
+    pub weights: Vec<u8>,
+}
+
+impl Default for EncodeOptions {
+    fn default() -> Self {
+        EncodeOptions {
+            sizing: Sizing::Resolution(128),
+            sign: SignMethod::Pseudonormal,
+            quant: 1.0 / 64.0,
+            threshold: ThresholdMode::Sphere,
+            entropy: Entropy::Arithmetic,
+            max_bytes: None,
+            steps: None,
+            weights: Vec::new(),
+        }
+    }
+}
+
+/// Most levels `Layout::default_steps` is allowed to pick.
+pub const MAX_LEVELS: usize = 8;
+
+/// What the encoder did.
+#[derive(Clone, Debug)]
+pub struct EncodeReport {
+    pub grid: Grid,
+    pub distance: Option<DistanceStats>,
+    pub threshold: ThresholdStats,
+    pub steps: usize,
+    pub top_plane: u8,
+    /// Passes in the file, and how many a complete coding has.
+    pub passes: usize,
+    pub passes_total: usize,
+    /// Bytes before the payload (signature, HEAD, BAND, PASS, meta, DATA framing).
+    pub overhead: usize,
+    pub bytes: usize,
+    pub time_transform: Duration,
+    pub time_coding: Duration,
+}
+
+/// Encodes a mesh: distance transform on a grid around it, then [`encode_volume`].
+pub fn encode_mesh(mesh: &Mesh, opts: &EncodeOptions) -> Result<(Vec<u8>, EncodeReport)> {
+    mesh.validate("mesh")?;
+    let (lo, hi) = mesh
+        .bounds()
+        .ok_or_else(|| Error::invalid("mesh has no triangles"))?;
+    let grid = Grid::around(lo, hi, opts.sizing)?;
+    let (vol, stats) = mesh_distance(mesh, &grid, &DistanceOptions { sign: opts.sign })?;
+    let (bytes, mut report) = encode_volume(&vol, opts)?;
+    report.distance = Some(stats);
+    Ok((bytes, report))
+}
+
+/// Encodes a signed-distance volume (negative inside): quantise, lift, threshold, code, wrap.
+pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>, EncodeReport)> {
+    let grid = vol.grid;
+    if vol.data.len() != grid.checked_len()? {
+        return Err(Error::invalid("volume: sample count does not match its grid"));
+    }
+    if !(opts.quant.is_finite() && opts.quant > 0.0) {
+        return Err(Error::invalid(format!(
+            "quantisation step {} must be a positive fraction of the cell",
+            opts.quant
+        )));
+    }
+    let q = opts.quant * grid.h;
+    quantize::check_step(q)?;
+    let steps = opts
+        .steps
+        .unwrap_or_else(|| Layout::default_steps(grid.dims, 2, MAX_LEVELS));
+    if steps > u8::MAX as usize {
+        return Err(Error::invalid(format!("{steps} lifting steps is more than 255")));
+    }
+    let layout = Layout::new(grid.dims, steps)?;
+
+    let t0 = Instant::now();
+    let mut coeffs = quantize::quantize(&vol.data, q);
+    lifting::forward(&mut coeffs, &layout);
+    let tstats = threshold(&mut coeffs, &layout, vol, opts.threshold);
+    let time_transform = t0.elapsed();
+
+    let t1 = Instant::now();
+    let full = coder::encode(
+        &coeffs,
+        &layout,
+        &CoderOptions {
+            entropy: opts.entropy,
+            weights: opts.weights.clone(),
+            max_bytes: None,
+        },
+    )?;
+    let passes_total = full.passes.len();
+    let weights = if opts.weights.is_empty() {
+        vec![0; layout.len() + 1]
+    } else {
+        opts.weights.clone()
+    };
+    let mut file = SdvFile {
+        header: Header {
+            version_major: header::VERSION_MAJOR,
+            version_minor: header::VERSION_MINOR,
+            dims: grid.dims.map(|n| n as u32),
+            origin: grid.origin,
+            cell: grid.h,
+            quant_step: q,
+            steps: steps as u8,
+            entropy: match opts.entropy {
+                Entropy::Arithmetic => header::ENTROPY_ARITHMETIC,
+                Entropy::RawDeflate => header::ENTROPY_RAW_DEFLATE,
+            },
+            top_plane: full.top_plane,
+            sign_method: match opts.sign {
+                SignMethod::Paper => header::SIGN_PAPER,
+                SignMethod::Pseudonormal => header::SIGN_PSEUDONORMAL,
+            },
+            threshold_mode: match opts.threshold {
+                ThresholdMode::None => header::THRESHOLD_NONE,
+                ThresholdMode::Sphere => header::THRESHOLD_DISTANCE,
+                ThresholdMode::Support => header::THRESHOLD_SUPPORT,
+            },
+            flags: 0,
+        },
+        subbands: SubbandEntry::table(&layout, &weights),
+        passes: pass_entries(&full.passes),
+        payload: full.payload,
+        meta: Some(format!("libsdv {}", env!("CARGO_PKG_VERSION"))),
+    };
+    // Everything but the payload: the budget left for it.
+    let overhead = format::write(&SdvFile {
+        payload: Vec::new(),
+        ..file.clone()
+    })
+    .len();
+    if let Some(max) = opts.max_bytes {
+        if max < overhead {
+            return Err(Error::invalid(format!(
+                "size {max} bytes is smaller than the {overhead} bytes of headers this file needs"
+            )));
+        }
+        let budget = max - overhead;
+        if file.payload.len() > budget {
+            file.payload.truncate(budget);
+            let keep = file.passes.iter().take_while(|p| p.end as usize <= budget).count();
+            file.passes.truncate(keep);
+        }
+    }
+    file.validate()?;
+    let bytes = format::write(&file);
+    let report = EncodeReport {
+        grid,
+        distance: None,
+        threshold: tstats,
+        steps,
+        top_plane: file.header.top_plane,
+        passes: file.passes.len(),
+        passes_total,
+        overhead: bytes.len() - file.payload.len(),
+        bytes: bytes.len(),
+        time_transform,
+        time_coding: t1.elapsed(),
+    };
+    Ok((bytes, report))
+}
+
+fn pass_entries(passes: &[coder::Pass]) -> Vec<PassEntry> {
+    passes
+        .iter()
+        .map(|p| PassEntry {
+            plane: p.plane,
+            kind: match p.kind {
+                PassKind::Sorting => header::PASS_SORTING,
+                PassKind::Refinement => header::PASS_REFINEMENT,
+            },
+            end: p.end as u32,
+        })
+        .collect()
+}
+
+/// How much of a file to decode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Budget {
+    /// Everything present.
+    All,
+    /// The first this many bytes of the file.
+    Bytes(usize),
+    /// The first this many coding passes.
+    Passes(usize),
+}
+
+/// An opened `.sdv` file (or a prefix of one).
+#[derive(Clone, Debug)]
+pub struct Decoder {
+    read: format::Read,
+    layout: Layout,
+}
+
+/// A decoded distance volume and what it took.
+#[derive(Clone, Debug)]
+pub struct Decoded {
+    pub volume: Volume<f32>,
+    /// File bytes that contributed (headers included).
+    pub bytes_used: usize,
+    pub passes_complete: usize,
+    /// True when every pass was decoded.
+    pub complete: bool,
+}
+
+impl Decoder {
+    /// Reads and checks the headers of `bytes`, which may be any prefix of a file that
+    /// reaches the payload.
+    pub fn open(bytes: &[u8]) -> Result<Decoder> {
+        let read = format::read(bytes)?;
+        let layout = read.file.header.validate()?;
+        quantize::check_step(read.file.header.quant_step)?;
+        Ok(Decoder { read, layout })
+    }
+
+    pub fn header(&self) -> &Header {
+        &self.read.file.header
+    }
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+    pub fn passes(&self) -> &[PassEntry] {
+        &self.read.file.passes
+    }
+    pub fn subbands(&self) -> &[SubbandEntry] {
+        &self.read.file.subbands
+    }
+    pub fn meta(&self) -> Option<&str> {
+        self.read.file.meta.as_deref()
+    }
+    /// File offset of the first payload byte.
+    pub fn payload_offset(&self) -> usize {
+        self.read.payload_offset
+    }
+    /// Payload bytes present, and the length the file declares.
+    pub fn payload_present(&self) -> usize {
+        self.read.file.payload.len()
+    }
+    pub fn payload_total(&self) -> usize {
+        self.read.payload_total
+    }
+    pub fn truncated(&self) -> bool {
+        self.read.truncated
+    }
+    /// Levels a decoder may ask for: 0 (full resolution) to `steps / 3`.
+    pub fn levels(&self) -> usize {
+        self.layout.len() / 3
+    }
+    /// The grid of the full-resolution volume.
+    pub fn grid(&self) -> Grid {
+        self.read.file.header.grid()
+    }
+
+    /// Decodes `budget` of the file into the distance volume at resolution `level`
+    /// (0 = full; level `l` has cell `h · 2^l`).
+    pub fn decode(&self, budget: Budget, level: usize) -> Result<Decoded> {
+        if level > self.levels() {
+            return Err(Error::invalid(format!(
+                "level {level} asked for, but this file has levels 0 to {}",
+                self.levels()
+            )));
+        }
+        let h = &self.read.file.header;
+        let payload = &self.read.file.payload;
+        let (prefix, max_passes) = match budget {
+            Budget::All => (payload.len(), None),
+            Budget::Passes(k) => (payload.len(), Some(k)),
+            Budget::Bytes(n) => {
+                let off = self.read.payload_offset;
+                if n < off {
+                    return Err(Error::invalid(format!(
+                        "budget of {n} bytes ends inside the headers, which take {off} bytes"
+                    )));
+                }
+                ((n - off).min(payload.len()), None)
+            }
+        };
+        let entropy = match h.entropy {
+            header::ENTROPY_RAW_DEFLATE => Entropy::RawDeflate,
+            _ => Entropy::Arithmetic,
+        };
+        let weights: Vec<u8> = self.read.file.subbands.iter().map(|s| s.weight).collect();
+        let d = coder::decode(
+            &payload[..prefix],
+            &self.layout,
+            h.top_plane,
+            &weights,
+            entropy,
+            max_passes,
+        )?;
+        let (coarse, extent) = lifting::inverse_to(&d.coeffs, &self.layout, level);
+        let full = self.grid();
+        let grid = Grid {
+            origin: full.origin,
+            h: full.h * (1u64 << level) as f64,
+            dims: extent,
+        };
+        Ok(Decoded {
+            volume: Volume {
+                grid,
+                data: quantize::dequantize(&coarse, h.quant_step),
+            },
+            bytes_used: self.read.payload_offset + d.bytes_used,
+            passes_complete: d.passes_complete,
+            complete: d.complete && !self.read.truncated,
+        })
+    }
+}
