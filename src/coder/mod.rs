@@ -1,1 +1,196 @@
-//! (stage to be written)
+//! Progressive zerotree coding (paper VI): SPIHT-style set partitioning over the subband
+//! hierarchy of [`Layout`], every decision through an adaptive binary range coder with
+//! contexts ([`range`]), or — to measure the gain — as raw bits deflated like the paper's
+//! gzip back end ([`Entropy::RawDeflate`]).
+//!
+//! The payload is a sequence of passes, from the top bit plane down to plane 0, each plane a
+//! sorting pass then a refinement pass. Every pass is a terminated segment, so each
+//! [`Pass::end`] is an exact truncation point; any byte prefix decodes, to the last decision
+//! that the prefix determines.
+
+pub mod range;
+mod raw;
+mod spiht;
+
+use crate::wavelet::Layout;
+use crate::{Error, Result};
+
+/// The entropy back end for the SPIHT decisions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Entropy {
+    /// Adaptive binary range coder with contexts ([`range`]).
+    Arithmetic,
+    /// Raw decision bits, MSB first, each pass padded to a byte, deflated (raw deflate, no
+    /// header) with a sync flush at each pass end.
+    RawDeflate,
+}
+
+/// What [`encode`] does.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CoderOptions {
+    pub entropy: Entropy,
+    /// Left shift per subband `0..layout.len()`, then one for the low-pass block (index
+    /// `layout.len()`); coefficients are coded as `c << w`. Empty means all 0.
+    pub weights: Vec<u8>,
+    /// Cut the payload at this many bytes (the result is a prefix of the full payload).
+    pub max_bytes: Option<usize>,
+}
+
+impl Default for CoderOptions {
+    fn default() -> Self {
+        CoderOptions {
+            entropy: Entropy::Arithmetic,
+            weights: Vec::new(),
+            max_bytes: None,
+        }
+    }
+}
+
+/// The two passes of a bit plane.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PassKind {
+    /// Significance of LIP entries and LIS sets.
+    Sorting,
+    /// One more magnitude bit for coefficients significant before this plane.
+    Refinement,
+}
+
+/// One complete pass in the payload.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Pass {
+    pub plane: u8,
+    pub kind: PassKind,
+    /// Payload byte offset where the pass ends.
+    pub end: usize,
+}
+
+/// The output of [`encode`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Encoded {
+    pub payload: Vec<u8>,
+    /// Highest bit plane coded (highest set bit of any weighted magnitude; 0 if all are 0).
+    pub top_plane: u8,
+    /// The passes complete in `payload`, in order. Planes `top_plane..=0`, sorting then
+    /// refinement each; `2 · (top_plane + 1)` passes when nothing was cut.
+    pub passes: Vec<Pass>,
+}
+
+/// The output of [`decode`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Decoded {
+    /// Reconstructed coefficients (x-fastest, `layout.dims`): exact where every plane is
+    /// known, else the middle of the remaining interval; 0 where not yet significant.
+    pub coeffs: Vec<i32>,
+    /// Length of the shortest payload prefix that decodes to the same result.
+    pub bytes_used: usize,
+    /// Passes decoded completely.
+    pub passes_complete: usize,
+    /// True when every pass of every plane was decoded.
+    pub complete: bool,
+}
+
+/// Number of passes for a top plane.
+pub fn pass_count(top_plane: u8) -> usize {
+    2 * (top_plane as usize + 1)
+}
+
+/// Plane and kind of pass number `k` (0-based) for a top plane.
+pub fn pass_at(top_plane: u8, k: usize) -> (u8, PassKind) {
+    let plane = top_plane - (k / 2) as u8;
+    let kind = if k % 2 == 0 {
+        PassKind::Sorting
+    } else {
+        PassKind::Refinement
+    };
+    (plane, kind)
+}
+
+/// The per-band shifts (subbands then low-pass), checked; empty means all zero.
+fn band_weights(weights: &[u8], layout: &Layout) -> Result<Vec<u8>> {
+    let n = layout.len() + 1;
+    if weights.is_empty() {
+        return Ok(vec![0; n]);
+    }
+    if weights.len() != n {
+        return Err(Error::invalid(format!(
+            "coder weights: {} entries for {} subbands plus the low-pass block (want {n})",
+            weights.len(),
+            layout.len()
+        )));
+    }
+    if let Some(j) = weights.iter().position(|&w| w > 31) {
+        return Err(Error::invalid(format!(
+            "coder weights: shift {} for band {j} exceeds 31",
+            weights[j]
+        )));
+    }
+    Ok(weights.to_vec())
+}
+
+/// Code `coeffs` (x-fastest, `layout.dims`, Mallat-packed) progressively (paper VI).
+///
+/// Errors: `coeffs` not matching the layout, bad weights, a weighted magnitude of 2^32 or
+/// more, or more than 2^31 coefficients.
+pub fn encode(coeffs: &[i32], layout: &Layout, opts: &CoderOptions) -> Result<Encoded> {
+    let weights = band_weights(&opts.weights, layout)?;
+    let tree = spiht::Tree::new(layout)?;
+    if coeffs.len() != tree.len() {
+        return Err(Error::invalid(format!(
+            "coder: {} coefficients for a {}x{}x{} layout",
+            coeffs.len(),
+            layout.dims[0],
+            layout.dims[1],
+            layout.dims[2]
+        )));
+    }
+    let max = opts.max_bytes.unwrap_or(usize::MAX);
+    match opts.entropy {
+        Entropy::Arithmetic => {
+            let sink = range::Encoder::new();
+            spiht::encode(&tree, coeffs, &weights, sink, max)
+        }
+        Entropy::RawDeflate => {
+            let sink = raw::Sink::new();
+            spiht::encode(&tree, coeffs, &weights, sink, max)
+        }
+    }
+}
+
+/// Decode a (possibly truncated) payload, at most `max_passes` passes (paper VI).
+///
+/// Errors only for what no prefix of a valid stream can cause: `top_plane > 31`, bad weights,
+/// a layout that is too large.
+pub fn decode(
+    payload: &[u8],
+    layout: &Layout,
+    top_plane: u8,
+    weights: &[u8],
+    entropy: Entropy,
+    max_passes: Option<usize>,
+) -> Result<Decoded> {
+    if top_plane > 31 {
+        return Err(Error::invalid(format!(
+            "coder: top bit plane {top_plane} exceeds 31"
+        )));
+    }
+    let weights = band_weights(weights, layout)?;
+    let tree = spiht::Tree::new(layout)?;
+    let max_passes = max_passes.unwrap_or(usize::MAX);
+    match entropy {
+        Entropy::Arithmetic => {
+            let mut src = range::Decoder::new(payload);
+            Ok(spiht::decode(
+                &tree, top_plane, &weights, &mut src, max_passes,
+            ))
+        }
+        Entropy::RawDeflate => {
+            let mut src = raw::Source::new(payload);
+            Ok(spiht::decode(
+                &tree, top_plane, &weights, &mut src, max_passes,
+            ))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,433 @@
+//! Adaptive binary range coder (paper VI, improved as the paper's VIII suggests: an arithmetic
+//! coder instead of gzip).
+//!
+//! # Arithmetic (normative)
+//!
+//! * Probabilities: a [`Context`] holds `p`, the probability of a 0 bit scaled by
+//!   2^[`PROB_BITS`] (= 32768), always in `[1, 32767]`, and a counter `n` (saturating at 255).
+//!   Every context starts at `p = 16384` (one half), `n = 0`. After coding bit `b` with shift
+//!   `s = min(1 + floor(log2(n + 1)), MAX_SHIFT)` (so 1, 2, 2, 3, 3, 3, 3, 4, …, 6):
+//!   `b = 0`: `p += (32768 − p) >> s`; `b = 1`: `p −= p >> s`; then `n += 1` (saturating).
+//! * Encoder state: `low` (33 bits, carry in bit 32), `range` (32 bits), initially `low = 0`,
+//!   `range = 0xFFFF_FFFF`. Coding `b`: `bound = (range >> 15) · p`; `b = 0`: `range = bound`;
+//!   `b = 1`: `low += bound`, `range −= bound`. While `range < 2^24`: `range <<= 8` and shift
+//!   the top byte of `low` out (bits 24..31, carries propagated into bytes already pending).
+//! * Decoder state: `code`, `range`; init `range = 0xFFFF_FFFF`, `code` = the next 4 bytes big
+//!   endian. Decoding: `bound` as above; `code < bound` → 0, `range = bound`; else 1,
+//!   `code −= bound`, `range −= bound`; while `range < 2^24`: `range <<= 8`,
+//!   `code = (code << 8) | next byte`.
+//! * Segments: [`Encoder::flush`] picks the value in `[low, low + range)` with the most trailing
+//!   zero bits and writes it out, so a segment holds exactly `4 + (number of renormalisation
+//!   shifts)` bytes: the same number of bytes its decoder reads. A segment with no bits is
+//!   empty (zero bytes) and its decoder reads nothing. Contexts carry over between segments;
+//!   the coder state restarts.
+//! * Prefixes: past the end of the data the decoder reads 0. It counts how many of the 4 bytes
+//!   in `code` are such padding (`missing`, the low bytes), so the true code lies in
+//!   `[code, code + 256^missing − 1]`; a decision is certain when both ends give the same bit,
+//!   otherwise [`Decoder::decode`] returns `None`.
+
+/// Bits of probability precision.
+pub const PROB_BITS: u32 = 15;
+/// Probability one, `2^PROB_BITS`.
+pub const PROB_ONE: u32 = 1 << PROB_BITS;
+/// Largest adaptation shift (slowest, finest adaptation).
+pub const MAX_SHIFT: u32 = 6;
+const TOP: u32 = 1 << 24;
+
+/// One adaptive binary context: probability of a 0 and an observation counter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Context {
+    p: u16,
+    n: u8,
+}
+
+impl Context {
+    /// The initial state of every context: `p = 1/2`, no observations.
+    pub const INIT: Context = Context {
+        p: (PROB_ONE / 2) as u16,
+        n: 0,
+    };
+
+    /// Probability of a 0 bit, scaled by [`PROB_ONE`].
+    pub fn p0(&self) -> u32 {
+        self.p as u32
+    }
+
+    #[inline]
+    fn update(&mut self, bit: bool) {
+        let s = (1 + (self.n as u32 + 1).ilog2()).min(MAX_SHIFT);
+        let p = self.p as u32;
+        self.p = if bit {
+            p - (p >> s)
+        } else {
+            p + ((PROB_ONE - p) >> s)
+        } as u16;
+        self.n = self.n.saturating_add(1);
+    }
+}
+
+/// Range encoder writing terminated segments into one byte vector.
+#[derive(Debug)]
+pub struct Encoder {
+    low: u64,
+    range: u32,
+    cache: u8,
+    pending: u64,
+    first: bool,
+    started: bool,
+    out: Vec<u8>,
+}
+
+impl Default for Encoder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Encoder {
+    /// An encoder with an empty output.
+    pub fn new() -> Encoder {
+        Encoder {
+            low: 0,
+            range: u32::MAX,
+            cache: 0,
+            pending: 0,
+            first: true,
+            started: false,
+            out: Vec::new(),
+        }
+    }
+
+    /// Code `bit` with `ctx` and adapt `ctx`.
+    #[inline]
+    pub fn encode(&mut self, bit: bool, ctx: &mut Context) {
+        self.started = true;
+        let bound = (self.range >> PROB_BITS) * ctx.p as u32;
+        if bit {
+            self.low += bound as u64;
+            self.range -= bound;
+        } else {
+            self.range = bound;
+        }
+        ctx.update(bit);
+        while self.range < TOP {
+            self.range <<= 8;
+            self.shift_low();
+        }
+    }
+
+    fn shift_low(&mut self) {
+        if self.low < 0xFF00_0000 || self.low >= 1 << 32 {
+            let carry = (self.low >> 32) as u8;
+            if self.first {
+                // The placeholder byte before the first real one is always 0: not written.
+                self.first = false;
+            } else {
+                self.out.push(self.cache.wrapping_add(carry));
+            }
+            for _ in 0..self.pending {
+                self.out.push(0xFFu8.wrapping_add(carry));
+            }
+            self.pending = 0;
+            self.cache = (self.low >> 24) as u8;
+        } else {
+            self.pending += 1;
+        }
+        self.low = (self.low & 0x00FF_FFFF) << 8;
+    }
+
+    /// Terminate the current segment: its decoder needs no later byte. No-op if the segment
+    /// coded nothing.
+    pub fn flush(&mut self) {
+        if !self.started {
+            return;
+        }
+        let hi = self.low + self.range as u64 - 1;
+        let mut v = hi;
+        for k in (1..=32).rev() {
+            let c = hi & !((1u64 << k) - 1);
+            if c >= self.low {
+                v = c;
+                break;
+            }
+        }
+        self.low = v;
+        for _ in 0..5 {
+            self.shift_low();
+        }
+        self.low = 0;
+        self.range = u32::MAX;
+        self.cache = 0;
+        self.pending = 0;
+        self.first = true;
+        self.started = false;
+    }
+
+    /// Bytes written so far (complete after [`Encoder::flush`]).
+    pub fn len(&self) -> usize {
+        self.out.len()
+    }
+
+    /// True when nothing has been written.
+    pub fn is_empty(&self) -> bool {
+        self.out.is_empty()
+    }
+
+    /// The bytes written so far; call [`Encoder::flush`] first.
+    pub fn bytes(&self) -> &[u8] {
+        &self.out
+    }
+
+    /// The output; call [`Encoder::flush`] first.
+    pub fn into_bytes(self) -> Vec<u8> {
+        self.out
+    }
+}
+
+/// Range decoder over a (possibly truncated) sequence of segments.
+#[derive(Debug)]
+pub struct Decoder<'a> {
+    data: &'a [u8],
+    pos: usize,
+    code: u32,
+    range: u32,
+    missing: u32,
+    started: bool,
+    used: usize,
+}
+
+impl<'a> Decoder<'a> {
+    /// A decoder at the start of `data`.
+    pub fn new(data: &'a [u8]) -> Decoder<'a> {
+        Decoder {
+            data,
+            pos: 0,
+            code: 0,
+            range: u32::MAX,
+            missing: 0,
+            started: false,
+            used: 0,
+        }
+    }
+
+    #[inline]
+    fn next_byte(&mut self) -> u32 {
+        let b = match self.data.get(self.pos) {
+            Some(&b) => b as u32,
+            None => {
+                self.missing = (self.missing + 1).min(4);
+                0
+            }
+        };
+        self.pos += 1;
+        b
+    }
+
+    fn byte_at(&self, q: usize) -> u64 {
+        self.data.get(q).map_or(0, |&b| b as u64)
+    }
+
+    /// Decode one bit with `ctx`; `None` when the bit depends on bytes past the end of the
+    /// data (then nothing changes and no later call is meaningful).
+    #[inline]
+    pub fn decode(&mut self, ctx: &mut Context) -> Option<bool> {
+        if !self.started {
+            self.started = true;
+            self.range = u32::MAX;
+            self.missing = 0;
+            self.code = 0;
+            for _ in 0..4 {
+                self.code = (self.code << 8) | self.next_byte();
+            }
+        }
+        let bound = (self.range >> PROB_BITS) * ctx.p as u32;
+        let unknown = (1u64 << (8 * self.missing)) - 1;
+        let bit = if self.code as u64 + unknown < bound as u64 {
+            false
+        } else if self.code >= bound {
+            true
+        } else {
+            return None;
+        };
+        if self.pos - self.missing as usize > self.used {
+            self.used = self.need(bit, bound);
+        }
+        if bit {
+            self.code -= bound;
+            self.range -= bound;
+        } else {
+            self.range = bound;
+        }
+        ctx.update(bit);
+        while self.range < TOP {
+            self.range <<= 8;
+            self.code = (self.code << 8) | self.next_byte();
+        }
+        Some(bit)
+    }
+
+    /// True when the current decision would be certain with the last `t` register bytes
+    /// unknown.
+    #[inline]
+    fn certain_without(&self, t: usize, bit: bool, bound: u32) -> bool {
+        let mut val = 0u64;
+        for q in self.pos - t..self.pos {
+            val = (val << 8) | self.byte_at(q);
+        }
+        let code_t = self.code as i64 - val as i64;
+        if bit {
+            code_t >= bound as i64
+        } else {
+            code_t + ((1i64 << (8 * t)) - 1) < bound as i64
+        }
+    }
+
+    /// The shortest data length with which the current (certain) decision is still certain,
+    /// if longer than `used`; else `used`.
+    fn need(&self, bit: bool, bound: u32) -> usize {
+        let known = self.missing as usize;
+        let t0 = self.pos - self.used;
+        if t0 <= 3 && self.certain_without(t0, bit, bound) {
+            return self.used;
+        }
+        for t in (known + 1..t0.min(4)).rev() {
+            if self.certain_without(t, bit, bound) {
+                return self.pos - t;
+            }
+        }
+        self.pos - known
+    }
+
+    /// End of a segment: the next decision starts the next segment.
+    pub fn end_segment(&mut self) {
+        self.started = false;
+    }
+
+    /// Shortest prefix of the data on which every decision so far is certain.
+    pub fn bytes_used(&self) -> usize {
+        self.used
+    }
+
+    /// Position of the next byte to read (the end of the segment after its last decision).
+    pub fn position(&self) -> usize {
+        self.pos
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Tiny deterministic PRNG (xorshift64*).
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+        }
+    }
+
+    fn sample(seed: u64, n: usize) -> Vec<Vec<(bool, usize)>> {
+        let mut r = Rng(seed);
+        (0..5)
+            .map(|s| {
+                (0..n * s)
+                    .map(|_| {
+                        let c = (r.next() % 4) as usize;
+                        let p = [2, 30, 200, 1000][c];
+                        ((r.next() % 1000) < p, c)
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn segments_round_trip_and_match_lengths() {
+        for seed in 1..20 {
+            let segs = sample(seed, 300 * seed as usize);
+            let mut enc = Encoder::new();
+            let mut ctx = [Context::INIT; 4];
+            let mut ends = vec![];
+            for s in &segs {
+                for &(b, c) in s {
+                    enc.encode(b, &mut ctx[c]);
+                }
+                enc.flush();
+                ends.push(enc.len());
+            }
+            let data = enc.into_bytes();
+            let mut dec = Decoder::new(&data);
+            let mut ctx = [Context::INIT; 4];
+            for (s, &end) in segs.iter().zip(&ends) {
+                for &(b, c) in s {
+                    assert_eq!(dec.decode(&mut ctx[c]), Some(b));
+                }
+                assert_eq!(dec.position().max(end), end, "reads past its segment");
+                if !s.is_empty() {
+                    assert_eq!(dec.position(), end);
+                }
+                dec.end_segment();
+            }
+            assert!(dec.bytes_used() <= data.len());
+        }
+    }
+
+    #[test]
+    fn every_prefix_gives_correct_certain_bits_and_exact_need() {
+        let segs = sample(7, 200);
+        let mut enc = Encoder::new();
+        let mut ctx = [Context::INIT; 4];
+        for s in &segs {
+            for &(b, c) in s {
+                enc.encode(b, &mut ctx[c]);
+            }
+            enc.flush();
+        }
+        let data = enc.into_bytes();
+        let all: Vec<&Vec<(bool, usize)>> = segs.iter().collect();
+        let run = |prefix: &[u8]| -> (usize, usize) {
+            let mut dec = Decoder::new(prefix);
+            let mut ctx = [Context::INIT; 4];
+            let mut count = 0;
+            for s in &all {
+                for &(b, c) in s.iter() {
+                    match dec.decode(&mut ctx[c]) {
+                        Some(got) => assert_eq!(got, b, "wrong certain bit"),
+                        None => return (count, dec.bytes_used()),
+                    }
+                    count += 1;
+                }
+                dec.end_segment();
+            }
+            (count, dec.bytes_used())
+        };
+        let mut last = 0;
+        for len in 0..=data.len() {
+            let (count, used) = run(&data[..len]);
+            assert!(count >= last, "a longer prefix decoded fewer bits");
+            assert!(used <= len);
+            // The reported need is exact: that many bytes decode the same number of bits.
+            assert_eq!(run(&data[..used]).0, count);
+            if used > 0 {
+                assert!(run(&data[..used - 1]).0 < count);
+            }
+            last = count;
+        }
+        assert_eq!(last, segs.iter().map(|s| s.len()).sum::<usize>());
+    }
+
+    #[test]
+    fn skewed_bits_cost_little() {
+        let mut enc = Encoder::new();
+        let mut ctx = Context::INIT;
+        for _ in 0..100_000 {
+            enc.encode(false, &mut ctx);
+        }
+        enc.flush();
+        assert!(enc.len() < 100, "{} bytes", enc.len());
+        assert!(ctx.p0() < PROB_ONE);
+    }
+}

@@ -1,0 +1,400 @@
+//! Round trips, prefixes, determinism and budgets of the progressive coder.
+
+use super::*;
+use crate::wavelet::{Layout, Region};
+
+/// Tiny deterministic PRNG (xorshift64*).
+struct Rng(u64);
+impl Rng {
+    fn new(seed: u64) -> Rng {
+        Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
+    }
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+}
+
+fn fill(dims: [usize; 3], r: Region, c: &mut [i32], mut f: impl FnMut(usize, &mut i32)) {
+    for z in 0..r.size[2] {
+        for y in 0..r.size[1] {
+            for x in 0..r.size[0] {
+                let i = r.start[0] + x + dims[0] * (r.start[1] + y + dims[1] * (r.start[2] + z));
+                f(i, &mut c[i]);
+            }
+        }
+    }
+}
+
+/// Sparse coefficients decaying towards fine subbands, with a zero block per subband.
+/// `density` in per mille at the coarsest subband level.
+fn synth(l: &Layout, seed: u64, density: u64) -> Vec<i32> {
+    let d = l.dims;
+    let mut c = vec![0i32; d[0] * d[1] * d[2]];
+    let mut r = Rng::new(seed);
+    let levels = l.len().div_ceil(3).max(1);
+    fill(d, l.lowpass(), &mut c, |_, v| {
+        *v = r.below(4000) as i32 - 2000;
+    });
+    for j in 0..l.len() {
+        let level = j / 3; // 0 = finest
+        let amp = 8u64 << (2 * level);
+        let dens = (density * (level as u64 + 1) / levels as u64).max(5);
+        let b = l.subband(j);
+        fill(d, b, &mut c, |_, v| {
+            if r.below(1000) < dens {
+                let m = r.below(amp) as i32 + 1;
+                *v = if r.next() & 1 == 0 { m } else { -m };
+            }
+        });
+        // A zero block in the middle of the subband.
+        let zb = Region {
+            start: [0, 1, 2].map(|a| b.start[a] + b.size[a] / 4),
+            size: b.size.map(|s| s / 2),
+        };
+        fill(d, zb, &mut c, |_, v| *v = 0);
+    }
+    c
+}
+
+fn layouts() -> Vec<Layout> {
+    [
+        ([9, 7, 5], 3),
+        ([16, 16, 16], 9),
+        ([17, 13, 11], 6),
+        ([33, 20, 9], 6),
+        ([8, 8, 8], 0),
+        ([5, 6, 7], 1),
+        ([12, 10, 14], 2),
+        ([40, 24, 31], 9),
+    ]
+    .iter()
+    .map(|&(d, s)| Layout::new(d, s).unwrap())
+    .collect()
+}
+
+fn opts(entropy: Entropy) -> CoderOptions {
+    CoderOptions {
+        entropy,
+        ..CoderOptions::default()
+    }
+}
+
+fn sq_err(a: &[i32], b: &[i32]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| (x as f64 - y as f64).powi(2))
+        .sum()
+}
+
+fn dec(e: &Encoded, l: &Layout, bytes: usize, w: &[u8], ent: Entropy) -> Decoded {
+    decode(&e.payload[..bytes], l, e.top_plane, w, ent, None).unwrap()
+}
+
+#[test]
+fn full_decode_is_exact() {
+    for ent in [Entropy::Arithmetic, Entropy::RawDeflate] {
+        for (k, l) in layouts().iter().enumerate() {
+            for seed in 0..4u64 {
+                let c = synth(l, seed * 31 + k as u64, 50 + 200 * seed);
+                let e = encode(&c, l, &opts(ent)).unwrap();
+                assert_eq!(e.passes.len(), pass_count(e.top_plane));
+                let d = dec(&e, l, e.payload.len(), &[], ent);
+                assert!(d.complete, "{ent:?} {:?}", l.dims);
+                assert_eq!(d.passes_complete, e.passes.len());
+                assert_eq!(d.coeffs, c, "{ent:?} {:?} seed {seed}", l.dims);
+                assert!(d.bytes_used <= e.payload.len());
+                // The reported prefix is enough.
+                assert_eq!(dec(&e, l, d.bytes_used, &[], ent).coeffs, c);
+            }
+        }
+    }
+}
+
+#[test]
+fn zero_and_extreme_arrays_round_trip() {
+    let l = Layout::new([11, 9, 7], 6).unwrap();
+    let n = 11 * 9 * 7;
+    let mut r = Rng::new(5);
+    let extreme: Vec<i32> = (0..n)
+        .map(|_| match r.below(5) {
+            0 => i32::MIN,
+            1 => i32::MAX,
+            2 => -1,
+            3 => 0,
+            _ => r.next() as i32,
+        })
+        .collect();
+    for ent in [Entropy::Arithmetic, Entropy::RawDeflate] {
+        for c in [vec![0; n], extreme.clone(), vec![-1; n]] {
+            let e = encode(&c, &l, &opts(ent)).unwrap();
+            let d = dec(&e, &l, e.payload.len(), &[], ent);
+            assert!(d.complete);
+            assert_eq!(d.coeffs, c);
+        }
+    }
+    let e = encode(&vec![0; n], &l, &opts(Entropy::Arithmetic)).unwrap();
+    assert_eq!(e.top_plane, 0);
+    assert!(
+        e.payload.len() < 40,
+        "all-zero costs {} bytes",
+        e.payload.len()
+    );
+}
+
+/// Every prefix: no panic, each coefficient no worse than 0, the reported prefix suffices,
+/// and at pass ends the error bounds of bit-plane coding hold and the squared error does not
+/// grow.
+fn check_prefixes(c: &[i32], l: &Layout, ent: Entropy, stride: usize) {
+    let e = encode(c, l, &opts(ent)).unwrap();
+    let len = e.payload.len();
+    let mut last_passes = 0;
+    let mut lens: Vec<usize> = (0..=len).step_by(stride).collect();
+    lens.extend(e.passes.iter().map(|p| p.end));
+    lens.push(len);
+    lens.sort_unstable();
+    lens.dedup();
+    for &n in &lens {
+        let d = dec(&e, l, n, &[], ent);
+        assert!(d.passes_complete >= last_passes);
+        last_passes = d.passes_complete;
+        assert!(d.bytes_used <= n);
+        for (i, (&v, &r)) in c.iter().zip(&d.coeffs).enumerate() {
+            assert!(
+                (v as i64 - r as i64).abs() <= (v as i64).abs(),
+                "{ent:?} prefix {n}: coefficient {i} = {v} reconstructed as {r}"
+            );
+        }
+        let again = dec(&e, l, d.bytes_used, &[], ent);
+        assert_eq!(again.coeffs, d.coeffs, "{ent:?} prefix {n}");
+        assert_eq!(again.passes_complete, d.passes_complete);
+    }
+    let mut prev = sq_err(c, &vec![0; c.len()]);
+    for (k, p) in e.passes.iter().enumerate() {
+        let d = dec(&e, l, p.end, &[], ent);
+        assert!(
+            d.passes_complete > k,
+            "{ent:?}: pass {k} not complete at its end"
+        );
+        let by_passes = decode(&e.payload, l, e.top_plane, &[], ent, Some(k + 1)).unwrap();
+        assert_eq!(by_passes.passes_complete, k + 1);
+        if d.passes_complete == k + 1 {
+            assert_eq!(d.coeffs, by_passes.coeffs, "{ent:?} pass {k}");
+        }
+        let linf = c
+            .iter()
+            .zip(&by_passes.coeffs)
+            .map(|(&v, &r)| (v as i64 - r as i64).unsigned_abs())
+            .max()
+            .unwrap();
+        let bound = match p.kind {
+            PassKind::Sorting => 1u64 << p.plane,
+            PassKind::Refinement => (1u64 << p.plane) - 1,
+        };
+        assert!(linf <= bound, "pass {k}: L-inf {linf} > {bound}");
+        let err = sq_err(c, &by_passes.coeffs);
+        assert!(
+            err <= prev,
+            "{ent:?} pass {k}: squared error grew {prev} -> {err}"
+        );
+        prev = err;
+    }
+    assert_eq!(prev, 0.0);
+}
+
+#[test]
+fn every_byte_prefix_of_a_small_case_decodes() {
+    let l = Layout::new([9, 8, 7], 6).unwrap();
+    let c = synth(&l, 77, 300);
+    check_prefixes(&c, &l, Entropy::Arithmetic, 1);
+    check_prefixes(&c, &l, Entropy::RawDeflate, 1);
+}
+
+#[test]
+fn strided_prefixes_of_larger_cases_decode() {
+    for (k, l) in layouts().iter().enumerate() {
+        let c = synth(l, 900 + k as u64, 150);
+        for ent in [Entropy::Arithmetic, Entropy::RawDeflate] {
+            check_prefixes(&c, l, ent, 97);
+        }
+    }
+}
+
+#[test]
+fn encoding_is_deterministic() {
+    let l = Layout::new([33, 20, 9], 6).unwrap();
+    let c = synth(&l, 3, 200);
+    for ent in [Entropy::Arithmetic, Entropy::RawDeflate] {
+        assert_eq!(
+            encode(&c, &l, &opts(ent)).unwrap(),
+            encode(&c, &l, &opts(ent)).unwrap()
+        );
+    }
+}
+
+#[test]
+fn max_bytes_cuts_a_prefix_of_the_full_payload() {
+    let l = Layout::new([40, 24, 31], 9).unwrap();
+    let c = synth(&l, 11, 200);
+    for ent in [Entropy::Arithmetic, Entropy::RawDeflate] {
+        let full = encode(&c, &l, &opts(ent)).unwrap();
+        let mut budgets: Vec<usize> = vec![0, 1, 5, 100, 777, full.payload.len() + 10];
+        budgets.extend(full.passes.iter().map(|p| p.end));
+        budgets.extend(full.passes.iter().map(|p| p.end + 3));
+        for m in budgets {
+            let o = CoderOptions {
+                entropy: ent,
+                weights: vec![],
+                max_bytes: Some(m),
+            };
+            let cut = encode(&c, &l, &o).unwrap();
+            assert!(cut.payload.len() <= m);
+            assert_eq!(cut.payload[..], full.payload[..cut.payload.len()]);
+            assert_eq!(cut.payload.len(), m.min(full.payload.len()), "{ent:?} {m}");
+            assert_eq!(cut.passes[..], full.passes[..cut.passes.len()]);
+            assert!(full.passes[cut.passes.len()..].iter().all(|p| p.end > m));
+            assert_eq!(cut.top_plane, full.top_plane);
+        }
+    }
+}
+
+#[test]
+fn weights_round_trip_and_reorder() {
+    let l = Layout::new([17, 13, 11], 6).unwrap();
+    let c = synth(&l, 21, 250);
+    let mut w = vec![0u8; l.len() + 1];
+    for (j, x) in w.iter_mut().enumerate() {
+        *x = (j % 4) as u8;
+    }
+    for ent in [Entropy::Arithmetic, Entropy::RawDeflate] {
+        let o = CoderOptions {
+            entropy: ent,
+            weights: w.clone(),
+            max_bytes: None,
+        };
+        let e = encode(&c, &l, &o).unwrap();
+        let d = dec(&e, &l, e.payload.len(), &w, ent);
+        assert!(d.complete);
+        assert_eq!(d.coeffs, c);
+        for p in &e.passes {
+            let d = dec(&e, &l, p.end, &w, ent);
+            for (&v, &r) in c.iter().zip(&d.coeffs) {
+                assert!((v as i64 - r as i64).abs() <= (v as i64).abs());
+            }
+        }
+        // Wrong weights length is an error.
+        assert!(decode(&e.payload, &l, e.top_plane, &w[1..], ent, None).is_err());
+    }
+    // A weighted magnitude beyond 32 bits is an error, not a wrap.
+    let mut big = vec![0i32; c.len()];
+    big[0] = 1 << 30;
+    let o = CoderOptions {
+        entropy: Entropy::Arithmetic,
+        weights: vec![3; l.len() + 1],
+        max_bytes: None,
+    };
+    assert!(encode(&big, &l, &o).is_err());
+}
+
+#[test]
+fn bad_arguments_are_errors() {
+    let l = Layout::new([9, 7, 5], 3).unwrap();
+    assert!(decode(&[], &l, 32, &[], Entropy::Arithmetic, None).is_err());
+    assert!(encode(&[0; 10], &l, &CoderOptions::default()).is_err());
+    let bad = CoderOptions {
+        weights: vec![40; l.len() + 1],
+        ..CoderOptions::default()
+    };
+    assert!(encode(&[0; 315], &l, &bad).is_err());
+}
+
+#[test]
+fn garbage_decodes_without_panic() {
+    let l = Layout::new([17, 13, 11], 6).unwrap();
+    let mut r = Rng::new(99);
+    for k in 0..40 {
+        let bytes: Vec<u8> = (0..r.below(3000)).map(|_| r.next() as u8).collect();
+        let top = (k % 32) as u8;
+        for ent in [Entropy::Arithmetic, Entropy::RawDeflate] {
+            let d = decode(&bytes, &l, top, &[], ent, None).unwrap();
+            assert_eq!(d.coeffs.len(), 17 * 13 * 11);
+            assert!(d.bytes_used <= bytes.len());
+        }
+    }
+}
+
+#[test]
+fn arithmetic_beats_raw_deflate_on_sparse_decaying_data() {
+    let mut total = [0usize; 2];
+    for (k, l) in [
+        Layout::new([64, 64, 64], 9).unwrap(),
+        Layout::new([96, 80, 57], 9).unwrap(),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let c = synth(l, 1234 + k as u64, 100);
+        let a = encode(&c, l, &opts(Entropy::Arithmetic)).unwrap();
+        let z = encode(&c, l, &opts(Entropy::RawDeflate)).unwrap();
+        let nz = c.iter().filter(|&&v| v != 0).count();
+        println!(
+            "{:?}: {} nonzero of {}; arithmetic {} B, raw+deflate {} B, ratio {:.3}",
+            l.dims,
+            nz,
+            c.len(),
+            a.payload.len(),
+            z.payload.len(),
+            a.payload.len() as f64 / z.payload.len() as f64
+        );
+        assert!(a.payload.len() < z.payload.len());
+        total[0] += a.payload.len();
+        total[1] += z.payload.len();
+    }
+    println!("total ratio {:.3}", total[0] as f64 / total[1] as f64);
+}
+
+/// Throughput on ~3.5 M coefficients, ~10 % nonzero (run with `--ignored --nocapture`).
+#[test]
+#[ignore]
+fn speed_report() {
+    let l = Layout::new([152, 152, 152], 12).unwrap();
+    let d = l.dims;
+    let n = d[0] * d[1] * d[2];
+    let mut c = synth(&l, 42, 180);
+    // Top up to ~10 % nonzero at the finest level with small values.
+    let mut r = Rng::new(43);
+    let nz0 = c.iter().filter(|&&v| v != 0).count();
+    let want = n / 10;
+    let mut i = 0;
+    let mut nz = nz0;
+    while nz < want && i < n {
+        if c[i] == 0 && r.below(100) < 8 {
+            c[i] = r.below(9) as i32 - 4;
+            if c[i] != 0 {
+                nz += 1;
+            }
+        }
+        i += 1;
+    }
+    for ent in [Entropy::Arithmetic, Entropy::RawDeflate] {
+        let t0 = std::time::Instant::now();
+        let e = encode(&c, &l, &opts(ent)).unwrap();
+        let te = t0.elapsed().as_secs_f64();
+        let t1 = std::time::Instant::now();
+        let dd = dec(&e, &l, e.payload.len(), &[], ent);
+        let td = t1.elapsed().as_secs_f64();
+        assert_eq!(dd.coeffs, c);
+        println!(
+            "{ent:?}: {n} coefficients, {nz} nonzero, {} bytes; encode {:.1} M/s ({te:.2} s), \
+             decode {:.1} M/s ({td:.2} s)",
+            e.payload.len(),
+            n as f64 / te / 1e6,
+            n as f64 / td / 1e6
+        );
+    }
+}
