@@ -94,15 +94,18 @@ pub fn pass_count(top_plane: u8) -> usize {
     2 * (top_plane as usize + 1)
 }
 
-/// Plane and kind of pass number `k` (0-based) for a top plane.
-pub fn pass_at(top_plane: u8, k: usize) -> (u8, PassKind) {
+/// Plane and kind of pass number `k` (0-based) for a top plane; `None` past the last pass.
+pub fn pass_at(top_plane: u8, k: usize) -> Option<(u8, PassKind)> {
+    if k >= pass_count(top_plane) {
+        return None;
+    }
     let plane = top_plane - (k / 2) as u8;
     let kind = if k % 2 == 0 {
         PassKind::Sorting
     } else {
         PassKind::Refinement
     };
-    (plane, kind)
+    Some((plane, kind))
 }
 
 /// The per-band shifts (subbands then low-pass), checked; empty means all zero.
@@ -184,7 +187,11 @@ pub fn decode(
             ))
         }
         Entropy::RawDeflate => {
-            let mut src = raw::Source::new(payload);
+            // No plane codes more than 6 decisions per coefficient (LIP: significance and
+            // sign; LIS: set bit, child significance and sign; refinement): inflate no more.
+            let per_plane = tree.len().saturating_mul(6).saturating_add(64) / 8 + 4;
+            let cap = per_plane.saturating_mul(top_plane as usize + 1);
+            let mut src = raw::Source::new(payload, cap);
             Ok(spiht::decode(
                 &tree, top_plane, &weights, &mut src, max_passes,
             ))

@@ -83,9 +83,12 @@ impl super::spiht::Sink for Sink {
 const CHUNK: usize = 4096;
 
 /// Feed `input` to `z`, appending output to `out` (or counting it only, when `!keep`);
-/// false once the stream ended or is corrupt.
-fn feed(z: &mut Decompress, mut input: &[u8], out: &mut Vec<u8>, keep: bool) -> bool {
+/// false once the stream ended, is corrupt, or `out` reached `cap` bytes.
+fn feed(z: &mut Decompress, mut input: &[u8], out: &mut Vec<u8>, keep: bool, cap: usize) -> bool {
     loop {
+        if out.len() >= cap {
+            return false;
+        }
         if !keep {
             out.clear();
         }
@@ -117,14 +120,15 @@ pub(crate) struct Source<'a> {
 }
 
 impl<'a> Source<'a> {
-    pub(crate) fn new(payload: &'a [u8]) -> Source<'a> {
+    /// Inflate `payload`, at most `cap` bytes of decisions (what the decoder can use).
+    pub(crate) fn new(payload: &'a [u8], cap: usize) -> Source<'a> {
         let mut z = Decompress::new(false);
         let mut bits = Vec::new();
         let mut out = Vec::new();
         let mut alive = true;
         for chunk in payload.chunks(CHUNK) {
             if alive {
-                alive = feed(&mut z, chunk, &mut bits, true);
+                alive = feed(&mut z, chunk, &mut bits, true, cap);
             }
             out.push(bits.len());
         }
@@ -161,12 +165,23 @@ impl super::spiht::Source for Source<'_> {
         let hi = ((k + 1) * CHUNK).min(self.payload.len());
         let mut z = Decompress::new(false);
         let mut scratch = Vec::new();
-        if !feed(&mut z, &self.payload[..lo.min(hi)], &mut scratch, false) {
+        if !feed(
+            &mut z,
+            &self.payload[..lo.min(hi)],
+            &mut scratch,
+            false,
+            usize::MAX,
+        ) {
             return hi;
         }
         for q in lo..hi {
-            if !feed(&mut z, &self.payload[q..q + 1], &mut scratch, false)
-                || z.total_out() as usize >= need
+            if !feed(
+                &mut z,
+                &self.payload[q..q + 1],
+                &mut scratch,
+                false,
+                usize::MAX,
+            ) || z.total_out() as usize >= need
             {
                 return q + 1;
             }

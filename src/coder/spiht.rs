@@ -17,7 +17,23 @@
 //! 2. Refinement pass: bit `n` of each LSP entry that was significant before this plane.
 //!
 //! Weights: coefficient `c` of band `b` is coded as `|c| << w_b`; bits known to be zero
-//! (planes `n < w_b` of an LIP entry or in refinement) are not coded.
+//! (planes `n < w_b` of an LIP entry, a child, or in refinement) are not coded.
+//!
+//! Reconstruction: a coefficient not yet significant is 0; one whose weighted magnitude is
+//! known down to plane `k` (bits `≥ k`, value `m`) is `±((m >> w) + 2^(k − w − 1))` if
+//! `k > w`, else exactly `±(m >> w)` (clamped to `i32`).
+//!
+//! Contexts (34, all starting at [`Context::INIT`], `p = 1/2`, and carried over between
+//! passes); "finest" = subbands 0..3, "parent significant" = known significant when coded:
+//!
+//! | index | decision | split by |
+//! |---|---|---|
+//! | 0..6 | LIP significance | 0 low-pass, 1 coarsest subbands, 2 + 2·(not finest) + parent significant |
+//! | 6..18 | child of a significant type-A set | 6·(child not finest) + 3·(parent significant) + min(siblings significant so far, 2) |
+//! | 18..22 | type-A set | 2·(set root in subband ≥ 6) + root significant |
+//! | 22..26 | type-B set | 2·(set root in subband ≥ 9) + root significant |
+//! | 26..30 | sign (1 = negative) | 0 low-pass, 1 parent not significant, 2 parent positive, 3 parent negative |
+//! | 30..34 | refinement | 2·(not low-pass) + (first refinement: significant at the plane above) |
 
 use super::range::{Context, Decoder, Encoder};
 use super::{pass_count, Encoded, Pass, PassKind};
@@ -32,7 +48,7 @@ const TYPE_B: u32 = 1 << 31;
 /// LIP significance: 0 low-pass, 1 coarsest subbands (no parent), 2 + 2·(level > finest) +
 /// (parent significant).
 const LIP: usize = 0;
-/// Children of a significant type-A set: 12 · … : (child band finest ? 0 : 6) +
+/// Children of a significant type-A set: 6·(child not in the finest level) +
 /// 3·(parent significant) + min(siblings already significant, 2).
 const OFFSPRING: usize = LIP + 6;
 /// Type-A set: 2·(set's children are not in the finest level) + (root significant).
@@ -676,5 +692,64 @@ pub(crate) fn decode<S: Source>(
         bytes_used: d.src.bytes_used(),
         passes_complete: done,
         complete: done == total,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tree_matches_layout_children_and_parents() {
+        for (dims, steps) in [([37, 20, 29], 9), ([9, 7, 5], 3), ([16, 16, 16], 12)] {
+            let l = Layout::new(dims, steps).unwrap();
+            let t = Tree::new(&l).unwrap();
+            let mut kids = [0u32; 27];
+            let mut seen = vec![0u8; t.len()];
+            for j in 0..l.len() {
+                let b = l.subband(j);
+                for z in 0..b.size[2] {
+                    for y in 0..b.size[1] {
+                        for x in 0..b.size[0] {
+                            let i = t.index(b.start, [x, y, z]);
+                            assert_eq!(t.band[i] as usize, j);
+                            match l.parent(j, [x, y, z]) {
+                                None => assert_eq!(t.parent[i], NONE),
+                                Some(p) => assert_eq!(
+                                    t.parent[i] as usize,
+                                    t.index(l.subband(j + 3).start, p)
+                                ),
+                            }
+                            let Some(r) = l.children(j, [x, y, z]) else {
+                                continue;
+                            };
+                            let nk = t.children(i, &mut kids);
+                            assert_eq!(nk, r.len());
+                            let kb = l.subband(j - 3).start;
+                            let mut k = 0;
+                            for cz in 0..r.size[2] {
+                                for cy in 0..r.size[1] {
+                                    for cx in 0..r.size[0] {
+                                        let p = [r.start[0] + cx, r.start[1] + cy, r.start[2] + cz];
+                                        let c = t.index(kb, p);
+                                        assert_eq!(kids[k] as usize, c);
+                                        assert_eq!(t.parent[c] as usize, i);
+                                        seen[c] += 1;
+                                        k += 1;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            // Every coefficient is a root (in the initial LIP) or exactly one node's child.
+            let (lip, lis) = t.roots();
+            for &i in &lip {
+                seen[i as usize] += 1;
+            }
+            assert!(seen.iter().all(|&s| s == 1), "{dims:?}");
+            assert!(lis.iter().all(|&i| t.band[i as usize] >= 3));
+        }
     }
 }

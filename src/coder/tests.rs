@@ -104,6 +104,10 @@ fn full_decode_is_exact() {
                 let c = synth(l, seed * 31 + k as u64, 50 + 200 * seed);
                 let e = encode(&c, l, &opts(ent)).unwrap();
                 assert_eq!(e.passes.len(), pass_count(e.top_plane));
+                for (k, p) in e.passes.iter().enumerate() {
+                    assert_eq!(pass_at(e.top_plane, k), Some((p.plane, p.kind)));
+                }
+                assert_eq!(pass_at(e.top_plane, e.passes.len()), None);
                 let d = dec(&e, l, e.payload.len(), &[], ent);
                 assert!(d.complete, "{ent:?} {:?}", l.dims);
                 assert_eq!(d.passes_complete, e.passes.len());
