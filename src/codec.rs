@@ -83,7 +83,9 @@ pub fn encode_mesh(mesh: &Mesh, opts: &EncodeOptions) -> Result<(Vec<u8>, Encode
 pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>, EncodeReport)> {
     let grid = vol.grid;
     if vol.data.len() != grid.checked_len()? {
-        return Err(Error::invalid("volume: sample count does not match its grid"));
+        return Err(Error::invalid(
+            "volume: sample count does not match its grid",
+        ));
     }
     if !(opts.quant.is_finite() && opts.quant > 0.0) {
         return Err(Error::invalid(format!(
@@ -97,7 +99,9 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
         .steps
         .unwrap_or_else(|| Layout::default_steps(grid.dims, 2, MAX_LEVELS));
     if steps > u8::MAX as usize {
-        return Err(Error::invalid(format!("{steps} lifting steps is more than 255")));
+        return Err(Error::invalid(format!(
+            "{steps} lifting steps is more than 255"
+        )));
     }
     let layout = Layout::new(grid.dims, steps)?;
 
@@ -168,7 +172,11 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
         let budget = max - overhead;
         if file.payload.len() > budget {
             file.payload.truncate(budget);
-            let keep = file.passes.iter().take_while(|p| p.end as usize <= budget).count();
+            let keep = file
+                .passes
+                .iter()
+                .take_while(|p| p.end as usize <= budget)
+                .count();
             file.passes.truncate(keep);
         }
     }

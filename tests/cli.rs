@@ -46,7 +46,11 @@ fn fails(input: &str, extra: &[&str], needles: &[&str]) {
         assert!(err.contains(n), "{args:?}: {err:?} should mention {n:?}");
     }
     assert!(!out.exists(), "no output may be left behind");
-    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "no temp files either");
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        0,
+        "no temp files either"
+    );
 }
 
 #[test]
@@ -74,7 +78,11 @@ fn bad_inputs_give_one_clear_error() {
     fails(&flat, &[], &["point.off", "degenerate"]);
     let bunny = data("bunny_npm.ply");
     fails(&bunny, &["--resolution", "0"], &["resolution 0"]);
-    fails(&bunny, &["--resolution", "200000"], &["too large", "bunny_npm.ply"]);
+    fails(
+        &bunny,
+        &["--resolution", "200000"],
+        &["too large", "bunny_npm.ply"],
+    );
     fails(&bunny, &["--cell=-1"], &["cell width"]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
