@@ -106,9 +106,7 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
     let layout = Layout::new(grid.dims, steps)?;
 
     let t0 = Instant::now();
-    let mut coeffs = quantize::quantize(&vol.data, q);
-    lifting::forward(&mut coeffs, &layout);
-    let tstats = threshold(&mut coeffs, &layout, vol, opts.threshold);
+    let (coeffs, tstats) = transform(vol, &layout, q, opts.threshold);
     let time_transform = t0.elapsed();
 
     let t1 = Instant::now();
@@ -196,6 +194,20 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
         time_coding: t1.elapsed(),
     };
     Ok((bytes, report))
+}
+
+/// The coefficients the coder receives: distances quantised by `q`, lifted by every step of
+/// `layout`, then thresholded (paper V).
+pub fn transform(
+    vol: &Volume<f32>,
+    layout: &Layout,
+    q: f64,
+    mode: ThresholdMode,
+) -> (Vec<i32>, ThresholdStats) {
+    let mut coeffs = quantize::quantize(&vol.data, q);
+    lifting::forward(&mut coeffs, layout);
+    let stats = threshold(&mut coeffs, layout, vol, mode);
+    (coeffs, stats)
 }
 
 fn pass_entries(passes: &[coder::Pass]) -> Vec<PassEntry> {
@@ -299,6 +311,29 @@ impl Decoder {
             )));
         }
         let h = &self.read.file.header;
+        let d = self.decode_coefficients(budget)?;
+        let (coarse, extent) = lifting::inverse_to(&d.coeffs, &self.layout, level);
+        let full = self.grid();
+        let grid = Grid {
+            origin: full.origin,
+            h: full.h * (1u64 << level) as f64,
+            dims: extent,
+        };
+        Ok(Decoded {
+            volume: Volume {
+                grid,
+                data: quantize::dequantize(&coarse, h.quant_step),
+            },
+            bytes_used: self.read.payload_offset + d.bytes_used,
+            passes_complete: d.passes_complete,
+            complete: d.complete && !self.read.truncated,
+        })
+    }
+
+    /// Decodes `budget` of the payload to wavelet coefficients (paper VI), before the inverse
+    /// transform; `bytes_used` counts payload bytes only.
+    pub fn decode_coefficients(&self, budget: Budget) -> Result<coder::Decoded> {
+        let h = &self.read.file.header;
         let payload = &self.read.file.payload;
         let (prefix, max_passes) = match budget {
             Budget::All => (payload.len(), None),
@@ -318,29 +353,13 @@ impl Decoder {
             _ => Entropy::Arithmetic,
         };
         let weights: Vec<u8> = self.read.file.subbands.iter().map(|s| s.weight).collect();
-        let d = coder::decode(
+        coder::decode(
             &payload[..prefix],
             &self.layout,
             h.top_plane,
             &weights,
             entropy,
             max_passes,
-        )?;
-        let (coarse, extent) = lifting::inverse_to(&d.coeffs, &self.layout, level);
-        let full = self.grid();
-        let grid = Grid {
-            origin: full.origin,
-            h: full.h * (1u64 << level) as f64,
-            dims: extent,
-        };
-        Ok(Decoded {
-            volume: Volume {
-                grid,
-                data: quantize::dequantize(&coarse, h.quant_step),
-            },
-            bytes_used: self.read.payload_offset + d.bytes_used,
-            passes_complete: d.passes_complete,
-            complete: d.complete && !self.read.truncated,
-        })
+        )
     }
 }
