@@ -23,17 +23,20 @@
 //! known down to plane `k` (bits `≥ k`, value `m`) is `±((m >> w) + 2^(k − w − 1))` if
 //! `k > w`, else exactly `±(m >> w)` (clamped to `i32`).
 //!
-//! Contexts (34, all starting at [`Context::INIT`], `p = 1/2`, and carried over between
-//! passes); "finest" = subbands 0..3, "parent significant" = known significant when coded:
+//! Contexts (78, all starting at [`Context::INIT`], `p = 1/2`, carried over between passes).
+//! "Finest" = subbands 0..3; "parent significant" = parent known significant when coded;
+//! `nb` = significant face neighbours in the same band (x, y, z, both sides; at a row end the
+//! index neighbour stands in), capped at 2; `ns` = majority sign of those: 0 none or tied,
+//! 1 positive, 2 negative.
 //!
-//! | index | decision | split by |
+//! | index | decision | context |
 //! |---|---|---|
-//! | 0..6 | LIP significance | 0 low-pass, 1 coarsest subbands, 2 + 2·(not finest) + parent significant |
-//! | 6..18 | child of a significant type-A set | 6·(child not finest) + 3·(parent significant) + min(siblings significant so far, 2) |
-//! | 18..22 | type-A set | 2·(set root in subband ≥ 6) + root significant |
-//! | 22..26 | type-B set | 2·(set root in subband ≥ 9) + root significant |
-//! | 26..30 | sign (1 = negative) | 0 low-pass, 1 parent not significant, 2 parent positive, 3 parent negative |
-//! | 30..34 | refinement | 2·(not low-pass) + (first refinement: significant at the plane above) |
+//! | 0..18 | LIP significance | 3·class + nb; class 0 low-pass, 1 coarsest subbands, 2 + 2·(not finest) + parent significant |
+//! | 18..54 | child of a significant type-A set | 3·(6·(child not finest) + 3·(parent significant) + min(siblings significant so far, 2)) + nb |
+//! | 54..58 | type-A set | 2·(set root in subband ≥ 6) + root significant |
+//! | 58..62 | type-B set | 2·(set root in subband ≥ 9) + root significant |
+//! | 62..74 | sign (1 = negative) | 3·class + ns; class 0 low-pass, 1 parent not significant, 2 parent positive, 3 parent negative |
+//! | 74..78 | refinement | 2·(not low-pass) + (first refinement: significant at the plane above) |
 
 use super::range::{Context, Decoder, Encoder};
 use super::{pass_count, Encoded, Pass, PassKind};
@@ -45,20 +48,21 @@ const NONE: u32 = u32::MAX;
 const TYPE_B: u32 = 1 << 31;
 
 // Context indices (every context starts at `Context::INIT`).
-/// LIP significance: 0 low-pass, 1 coarsest subbands (no parent), 2 + 2·(level > finest) +
-/// (parent significant).
+/// LIP significance: 3·class + neighbours; class 0 low-pass, 1 coarsest subbands (no
+/// parent), 2 + 2·(level > finest) + (parent significant).
 const LIP: usize = 0;
-/// Children of a significant type-A set: 6·(child not in the finest level) +
-/// 3·(parent significant) + min(siblings already significant, 2).
-const OFFSPRING: usize = LIP + 6;
+/// Children of a significant type-A set: 3·(6·(child not in the finest level) +
+/// 3·(parent significant) + min(siblings already significant, 2)) + neighbours.
+const OFFSPRING: usize = LIP + 6 * 3;
 /// Type-A set: 2·(set's children are not in the finest level) + (root significant).
-const SET_A: usize = OFFSPRING + 12;
+const SET_A: usize = OFFSPRING + 12 * 3;
 /// Type-B set: 2·(set's grandchildren are not in the finest level) + (root significant).
 const SET_B: usize = SET_A + 4;
-/// Sign: 0 low-pass, 1 no significant parent, 2 parent positive, 3 parent negative.
+/// Sign: 3·class + neighbour sign; class 0 low-pass, 1 no significant parent, 2 parent
+/// positive, 3 parent negative.
 const SIGN: usize = SET_B + 4;
 /// Refinement: 2·(subband, not low-pass) + (first refinement of this coefficient).
-const REFINE: usize = SIGN + 4;
+const REFINE: usize = SIGN + 4 * 3;
 /// Number of contexts.
 pub const CONTEXTS: usize = REFINE + 4;
 
@@ -305,18 +309,38 @@ impl State {
 
     #[inline]
     fn lip_ctx(&self, t: &Tree, i: usize) -> usize {
-        if t.band[i] as usize == t.nb {
-            LIP
+        let class = if t.band[i] as usize == t.nb {
+            0
         } else if t.parent[i] == NONE {
-            LIP + 1
+            1
         } else {
-            LIP + 2 + 2 * t.level_above_finest(i) as usize + self.parent_sig(t, i) as usize
-        }
+            2 + 2 * t.level_above_finest(i) as usize + self.parent_sig(t, i) as usize
+        };
+        LIP + 3 * class + self.neighbours(t, i)
     }
 
     #[inline]
     fn offspring_ctx(&self, t: &Tree, c: usize, parent_sig: bool, sigs: usize) -> usize {
-        OFFSPRING + 6 * t.level_above_finest(c) as usize + 3 * parent_sig as usize + sigs.min(2)
+        let class = 6 * t.level_above_finest(c) as usize + 3 * parent_sig as usize + sigs.min(2);
+        OFFSPRING + 3 * class + self.neighbours(t, c)
+    }
+
+    /// Significant face neighbours of `i` in its band (along x, y, z, either side; at a row
+    /// end the index neighbour stands in), 0, 1 or 2 for two or more.
+    #[inline]
+    fn neighbours(&self, t: &Tree, i: usize) -> usize {
+        let b = t.band[i];
+        let n = t.len();
+        let mut count = 0;
+        for off in [1, t.dims[0], t.dims[0] * t.dims[1]] {
+            if i >= off && t.band[i - off] == b && self.known[i - off] != 0 {
+                count += 1;
+            }
+            if i + off < n && t.band[i + off] == b && self.known[i + off] != 0 {
+                count += 1;
+            }
+        }
+        count.min(2)
     }
 
     #[inline]
@@ -332,14 +356,42 @@ impl State {
 
     #[inline]
     fn sign_ctx(&self, t: &Tree, i: usize) -> usize {
-        if t.band[i] as usize == t.nb {
-            return SIGN;
-        }
         let p = t.parent[i];
-        if p == NONE || self.known[p as usize] == 0 {
-            SIGN + 1
+        let class = if t.band[i] as usize == t.nb {
+            0
+        } else if p == NONE || self.known[p as usize] == 0 {
+            1
         } else {
-            SIGN + 2 + (self.known[p as usize] >> 7) as usize
+            2 + (self.known[p as usize] >> 7) as usize
+        };
+        SIGN + 3 * class + self.neighbour_sign(t, i)
+    }
+
+    /// Majority sign of the significant face neighbours in the band: 0 none or tied, 1
+    /// positive, 2 negative.
+    #[inline]
+    fn neighbour_sign(&self, t: &Tree, i: usize) -> usize {
+        let b = t.band[i];
+        let n = t.len();
+        let mut sum = 0i32;
+        let mut vote = |k: usize| {
+            let s = self.known[k];
+            if t.band[k] == b && s != 0 {
+                sum += if s & 0x80 != 0 { -1 } else { 1 };
+            }
+        };
+        for off in [1, t.dims[0], t.dims[0] * t.dims[1]] {
+            if i >= off {
+                vote(i - off);
+            }
+            if i + off < n {
+                vote(i + off);
+            }
+        }
+        match sum {
+            0 => 0,
+            s if s > 0 => 1,
+            _ => 2,
         }
     }
 

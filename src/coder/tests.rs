@@ -62,6 +62,42 @@ fn synth(l: &Layout, seed: u64, density: u64) -> Vec<i32> {
     c
 }
 
+/// Coefficients clustered near a sphere, like thresholded distance volumes (paper V.B): in
+/// each subband, nonzero only within about a sample of the sphere, magnitudes decaying
+/// towards fine subbands, signs mostly following the side of the surface.
+fn shell(l: &Layout, seed: u64) -> Vec<i32> {
+    let d = l.dims;
+    let mut c = vec![0i32; d[0] * d[1] * d[2]];
+    let mut r = Rng::new(seed);
+    let put = |reg: Region, amp: u64, c: &mut [i32], r: &mut Rng, low: bool| {
+        let s = reg.size.map(|v| v as f64);
+        let mut k = 0;
+        fill(d, reg, c, |_, v| {
+            let p = [
+                k % reg.size[0],
+                (k / reg.size[0]) % reg.size[1],
+                k / (reg.size[0] * reg.size[1]),
+            ];
+            k += 1;
+            let u: Vec<f64> = (0..3).map(|a| (p[a] as f64 + 0.5) / s[a] - 0.5).collect();
+            let dist = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt() - 0.3;
+            let width = 1.5 / s[0].min(s[1]).min(s[2]);
+            if low {
+                *v = (dist * amp as f64) as i32;
+            } else if dist.abs() < width {
+                let m = (r.below(amp) + amp / 2) as i32 + 1;
+                let flip = r.below(8) == 0;
+                *v = if (dist < 0.0) != flip { -m } else { m };
+            }
+        });
+    };
+    put(l.lowpass(), 4000, &mut c, &mut r, true);
+    for j in 0..l.len() {
+        put(l.subband(j), 6u64 << (2 * (j / 3)), &mut c, &mut r, false);
+    }
+    c
+}
+
 fn layouts() -> Vec<Layout> {
     [
         ([9, 7, 5], 3),
@@ -343,8 +379,17 @@ fn arithmetic_beats_raw_deflate_on_sparse_decaying_data() {
     .enumerate()
     {
         let c = synth(l, 1234 + k as u64, 100);
-        let a = encode(&c, l, &opts(Entropy::Arithmetic)).unwrap();
-        let z = encode(&c, l, &opts(Entropy::RawDeflate)).unwrap();
+        compare(&c, l, &mut total);
+        let c = shell(l, 77 + k as u64);
+        compare(&c, l, &mut total);
+    }
+    println!("total ratio {:.3}", total[0] as f64 / total[1] as f64);
+}
+
+fn compare(c: &[i32], l: &Layout, total: &mut [usize; 2]) {
+    {
+        let a = encode(c, l, &opts(Entropy::Arithmetic)).unwrap();
+        let z = encode(c, l, &opts(Entropy::RawDeflate)).unwrap();
         let nz = c.iter().filter(|&&v| v != 0).count();
         println!(
             "{:?}: {} nonzero of {}; arithmetic {} B, raw+deflate {} B, ratio {:.3}",
@@ -358,8 +403,9 @@ fn arithmetic_beats_raw_deflate_on_sparse_decaying_data() {
         assert!(a.payload.len() < z.payload.len());
         total[0] += a.payload.len();
         total[1] += z.payload.len();
+        let d = dec(&a, l, a.payload.len(), &[], Entropy::Arithmetic);
+        assert_eq!(d.coeffs, c);
     }
-    println!("total ratio {:.3}", total[0] as f64 / total[1] as f64);
 }
 
 /// Throughput on ~3.5 M coefficients, ~10 % nonzero (run with `--ignored --nocapture`).
