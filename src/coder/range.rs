@@ -12,6 +12,7 @@
 //!   `range = 0xFFFF_FFFF`. Coding `b`: `bound = (range >> 15) · p`; `b = 0`: `range = bound`;
 //!   `b = 1`: `low += bound`, `range −= bound`. While `range < 2^24`: `range <<= 8` and shift
 //!   the top byte of `low` out (bits 24..31, carries propagated into bytes already pending).
+//!   The byte before the first one shifted out (a placeholder, always 0) is not written.
 //! * Decoder state: `code`, `range`; init `range = 0xFFFF_FFFF`, `code` = the next 4 bytes big
 //!   endian. Decoding: `bound` as above; `code < bound` → 0, `range = bound`; else 1,
 //!   `code −= bound`, `range −= bound`; while `range < 2^24`: `range <<= 8`,
