@@ -1,0 +1,177 @@
+//! The progressive codec end to end (paper V and VI): exact full decode, every prefix
+//! decodes, quality grows with the bytes, determinism, size limits, bad files.
+
+use libsdv::codec::{encode_mesh, transform, Budget, Decoder, EncodeOptions};
+use libsdv::coder::Entropy;
+use libsdv::distance::{mesh_distance, DistanceOptions};
+use libsdv::metric::{compare, CompareOptions};
+use libsdv::surface::extract_mesh;
+use libsdv::volume::Sizing;
+use libsdv::{Grid, Mesh};
+
+fn data(name: &str) -> Mesh {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name);
+    libsdv::mesh::read(&path).unwrap()
+}
+
+fn options(res: usize) -> EncodeOptions {
+    EncodeOptions {
+        sizing: Sizing::Resolution(res),
+        ..EncodeOptions::default()
+    }
+}
+
+#[test]
+fn full_decode_reproduces_the_thresholded_coefficients() {
+    let mesh = data("eight_cgal.off");
+    let opts = options(40);
+    let (bytes, report) = encode_mesh(&mesh, &opts).unwrap();
+    let dec = Decoder::open(&bytes).unwrap();
+    let (lo, hi) = mesh.bounds().unwrap();
+    let grid = Grid::around(lo, hi, opts.sizing).unwrap();
+    let (vol, _) = mesh_distance(&mesh, &grid, &DistanceOptions::default()).unwrap();
+    let (want, _) = transform(&vol, dec.layout(), opts.quant * grid.h, opts.threshold);
+    let got = dec.decode_coefficients(Budget::All).unwrap();
+    assert!(got.complete);
+    assert_eq!(got.coeffs, want);
+    assert_eq!(report.passes, report.passes_total);
+    assert!(report.threshold.kept < report.threshold.total);
+}
+
+#[test]
+fn encoding_twice_gives_identical_bytes() {
+    let mesh = data("bunny_npm.ply");
+    let a = encode_mesh(&mesh, &options(48)).unwrap().0;
+    let b = encode_mesh(&mesh, &options(48)).unwrap().0;
+    assert_eq!(a, b);
+}
+
+/// Every prefix (at a stride) decodes. The surface error falls with every whole bit plane;
+/// within a plane, the sorting pass (new coefficients at the middle of their interval) may lift
+/// it by a few percent near the grid's floor before the refinement pass brings it down, so
+/// every pass boundary is held within 10 % of the best so far. The full file is close to the
+/// unquantised remesh.
+#[test]
+fn every_prefix_decodes_and_error_falls_at_pass_boundaries() {
+    let mesh = data("bunny_npm.ply");
+    let (bytes, _) = encode_mesh(&mesh, &options(64)).unwrap();
+    let dec = Decoder::open(&bytes).unwrap();
+    let start = dec.payload_offset();
+    let mut n = start;
+    while n <= bytes.len() {
+        let d = Decoder::open(&bytes[..n]).unwrap();
+        let out = d.decode(Budget::All, 0).unwrap();
+        assert!(out.bytes_used <= n);
+        assert_eq!(out.volume.data.len(), out.volume.grid.len());
+        n += 97;
+    }
+    let metric = CompareOptions {
+        samples: 20_000,
+        seed: 1,
+    };
+    let mut best = f64::INFINITY;
+    let mut last_plane = f64::INFINITY;
+    let mut seen = 0;
+    for k in 0..=dec.passes().len() {
+        let out = dec.decode(Budget::Passes(k), 0).unwrap();
+        let m = extract_mesh(&out.volume);
+        if m.triangles.is_empty() {
+            continue;
+        }
+        let c = compare(&mesh, &m, &metric).unwrap();
+        // Allow for the sampling noise of the metric itself.
+        assert!(c.rms <= best * 1.10, "pass {k}: {} after {best}", c.rms);
+        if k % 2 == 0 {
+            // A whole number of planes (each is a sorting then a refinement pass); 1 % is the
+            // metric's own sampling noise.
+            assert!(
+                c.rms <= last_plane * 1.01,
+                "plane end {k}: {} after {last_plane}",
+                c.rms
+            );
+            last_plane = c.rms;
+        }
+        best = best.min(c.rms);
+        seen += 1;
+    }
+    assert!(seen > 5);
+    assert!(best < 1e-3, "full file rms {best}");
+}
+
+#[test]
+fn size_limit_is_respected_and_prefix_of_full() {
+    let mesh = data("bunny_npm.ply");
+    let (full, _) = encode_mesh(&mesh, &options(64)).unwrap();
+    let mut o = options(64);
+    o.max_bytes = Some(3000);
+    let (cut, report) = encode_mesh(&mesh, &o).unwrap();
+    assert!(cut.len() <= 3000, "{}", cut.len());
+    assert!(cut.len() > 2900, "{}", cut.len());
+    assert!(report.passes < report.passes_total);
+    let a = Decoder::open(&cut).unwrap().decode(Budget::All, 0).unwrap();
+    assert!(!a.complete);
+    let b = Decoder::open(&full)
+        .unwrap()
+        .decode(Budget::Passes(report.passes), 0)
+        .unwrap();
+    // The cut file decodes at least everything its complete passes hold.
+    assert!(a.passes_complete >= b.passes_complete);
+    o.max_bytes = Some(100);
+    let err = encode_mesh(&mesh, &o).unwrap_err().to_string();
+    assert!(err.contains("headers"), "{err}");
+}
+
+#[test]
+fn coarser_levels_decode_to_coarser_grids() {
+    let mesh = data("bunny_npm.ply");
+    let (bytes, _) = encode_mesh(&mesh, &options(64)).unwrap();
+    let dec = Decoder::open(&bytes).unwrap();
+    assert!(dec.levels() >= 2);
+    let full = dec.decode(Budget::All, 0).unwrap();
+    let one = dec.decode(Budget::All, 1).unwrap();
+    assert_eq!(one.volume.grid.h, 2.0 * full.volume.grid.h);
+    assert_eq!(
+        one.volume.grid.dims,
+        full.volume.grid.dims.map(|n| n.div_ceil(2))
+    );
+    let m = extract_mesh(&one.volume);
+    let c = compare(&mesh, &m, &CompareOptions::default()).unwrap();
+    assert!(c.psnr > 45.0, "level 1: {} dB", c.psnr);
+    assert!(dec.decode(Budget::All, dec.levels() + 1).is_err());
+}
+
+#[test]
+fn arithmetic_beats_raw_deflate() {
+    let mesh = data("bunny_npm.ply");
+    let a = encode_mesh(&mesh, &options(64)).unwrap().0;
+    let mut o = options(64);
+    o.entropy = Entropy::RawDeflate;
+    let r = encode_mesh(&mesh, &o).unwrap().0;
+    let (da, dr) = (Decoder::open(&a).unwrap(), Decoder::open(&r).unwrap());
+    assert_eq!(da.passes().len(), dr.passes().len());
+    // The same decisions: both full decodes give the same volume.
+    assert_eq!(
+        da.decode(Budget::All, 0).unwrap().volume,
+        dr.decode(Budget::All, 0).unwrap().volume
+    );
+    assert!(a.len() < r.len(), "{} vs {}", a.len(), r.len());
+}
+
+#[test]
+fn bad_files_give_clear_errors() {
+    let mesh = data("eight_cgal.off");
+    let (bytes, _) = encode_mesh(&mesh, &options(32)).unwrap();
+    let err = |b: &[u8]| Decoder::open(b).unwrap_err().to_string();
+    assert!(err(b"ply\nformat ascii 1.0\n").contains("signature"));
+    assert!(err(&bytes[..20]).contains("bytes"));
+    let mut bad = bytes.clone();
+    bad[20] ^= 0x40; // inside HEAD
+    assert!(err(&bad).to_lowercase().contains("crc"), "{}", err(&bad));
+    let dec = Decoder::open(&bytes).unwrap();
+    let e = dec
+        .decode(Budget::Bytes(dec.payload_offset() - 1), 0)
+        .unwrap_err();
+    assert!(e.to_string().contains("headers"));
+}
