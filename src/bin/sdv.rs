@@ -100,9 +100,9 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// The main job on the built-in bunny: remesh it and measure the error.
+    /// The main job on the built-in bunny: encode it, decode prefixes, measure each.
     Demo {
-        #[arg(long, default_value_t = 96)]
+        #[arg(long, default_value_t = 64)]
         resolution: usize,
     },
 }
@@ -605,24 +605,41 @@ fn run(command: Command) -> Result<()> {
                 m.positions.len(),
                 m.triangles.len()
             );
-            let name = Path::new("bunny_npm.ply");
-            let g = grid_for(&m, Sizing::Resolution(resolution), name)?;
-            print_grid(&g);
-            let opts = DistanceOptions::default();
-            let (vol, stats) = distance(&m, &g, &opts).map_err(|e| named(name, e))?;
-            print_distance(&stats, opts.sign);
-            let t = Instant::now();
-            let out = surface::extract_mesh(&vol);
-            println!(
-                "surface       {:.3} s, {} triangles",
-                t.elapsed().as_secs_f64(),
-                out.triangles.len()
-            );
-            let c = compare(&m, &out, &CompareOptions::default())?;
-            println!(
-                "error         {:.2} dB PSNR (symmetric RMS {:.3e} of the diagonal)",
-                c.psnr, c.rms
-            );
+            let opts = EncodeOptions {
+                sizing: Sizing::Resolution(resolution),
+                ..EncodeOptions::default()
+            };
+            let (bytes, report) = stage("encoding", || codec::encode_mesh(&m, &opts))?;
+            print_grid(&report.grid);
+            if let Some(stats) = &report.distance {
+                print_distance(stats, opts.sign);
+            }
+            print_report(&report);
+            let dec = Decoder::open(&bytes)?;
+            println!("prefix bytes  passes  triangles  PSNR (dB)");
+            let mut budgets: Vec<usize> = [1000, 2000, 4000, 8000, 16000, 32000]
+                .into_iter()
+                .filter(|&b| b < bytes.len() && b > dec.payload_offset())
+                .collect();
+            budgets.push(bytes.len());
+            for b in budgets {
+                let d = dec.decode(Budget::Bytes(b), 0)?;
+                let out = surface::extract_mesh(&d.volume);
+                let psnr = if out.triangles.is_empty() {
+                    "-".to_string()
+                } else {
+                    let metric = CompareOptions {
+                        samples: 100_000,
+                        ..CompareOptions::default()
+                    };
+                    format!("{:.2}", compare(&m, &out, &metric)?.psnr)
+                };
+                println!(
+                    "{b:>12}  {:>6}  {:>9}  {psnr}",
+                    d.passes_complete,
+                    out.triangles.len()
+                );
+            }
         }
     }
     Ok(())
