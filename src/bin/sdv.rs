@@ -118,6 +118,9 @@ struct GridArgs {
     /// How inside and outside are told apart.
     #[arg(long, value_enum, default_value_t = SignArg::Pseudonormal)]
     sign: SignArg,
+    /// Merge exactly coincident vertices before anything else, and report the counts.
+    #[arg(long)]
+    merge: bool,
 }
 
 #[derive(Args)]
@@ -255,6 +258,22 @@ fn stage<T>(msg: &str, f: impl FnOnce() -> T) -> T {
 
 fn read_mesh(path: &Path) -> Result<Mesh> {
     stage(&format!("reading {}", path.display()), || mesh::read(path))
+}
+
+/// Reads a mesh and merges coincident vertices when asked.
+fn read_mesh_for(path: &Path, grid: &GridArgs) -> Result<Mesh> {
+    let mut m = read_mesh(path)?;
+    if grid.merge {
+        print_merge(&m.merge_coincident());
+    }
+    Ok(m)
+}
+
+fn print_merge(r: &mesh::MergeReport) {
+    println!(
+        "merged        {} coincident vertices, {} degenerate triangles dropped, {} unreferenced vertices removed",
+        r.vertices_merged, r.triangles_dropped, r.unreferenced_removed
+    );
 }
 
 fn grid_for(mesh: &Mesh, sizing: Sizing, name: &Path) -> Result<Grid> {
@@ -471,7 +490,7 @@ fn run(command: Command) -> Result<()> {
             grid,
             codec: c,
         } => {
-            let m = read_mesh(&input)?;
+            let m = read_mesh_for(&input, &grid)?;
             let g = grid_for(&m, grid.sizing(), &input)?;
             print_grid(&g);
             let opts = encode_options(&grid, &c);
@@ -518,7 +537,7 @@ fn run(command: Command) -> Result<()> {
             output,
             grid,
         } => {
-            let m = read_mesh(&input)?;
+            let m = read_mesh_for(&input, &grid)?;
             let g = grid_for(&m, grid.sizing(), &input)?;
             print_grid(&g);
             let opts = grid.options();
@@ -532,7 +551,7 @@ fn run(command: Command) -> Result<()> {
             output,
             grid,
         } => {
-            let m = read_mesh(&input)?;
+            let m = read_mesh_for(&input, &grid)?;
             let g = grid_for(&m, grid.sizing(), &input)?;
             print_grid(&g);
             let opts = grid.options();
@@ -580,8 +599,7 @@ fn run(command: Command) -> Result<()> {
             println!("vertices      {}", m.positions.len());
             println!("triangles     {}", m.triangles.len());
             if merge {
-                let r = m.merge_coincident();
-                println!("merged        {r:?}");
+                print_merge(&m.merge_coincident());
             }
             if let Some((lo, hi)) = m.bounds() {
                 println!("bounds        {lo:?} .. {hi:?}");
