@@ -26,8 +26,33 @@ pub struct EncodeOptions {
     pub max_bytes: Option<usize>,
     /// Lifting steps; `None` picks the most levels that leave a low-pass block of ≥ 2 samples.
     pub steps: Option<usize>,
-    /// Bit shift per subband then the low-pass block; empty means all zero.
-    pub weights: Vec<u8>,
+    /// Bit order across subbands (paper VIII).
+    pub weighting: Weighting,
+}
+
+/// Per-subband bit shifts that decide which subband's bits are sent first (paper VIII).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Weighting {
+    /// All shifts zero: plain SPIHT order, by coefficient magnitude alone.
+    None,
+    /// One bit per level: subband `j` is shifted by `j / 3` and the low-pass block by the
+    /// number of levels. A level-`l` wavelet's support meets about `4^l` times more surface
+    /// than a finest one, so its error weighs `2^l` more in the RMS surface error.
+    Surface,
+    /// Explicit shifts: one per subband, then one for the low-pass block.
+    Shifts(Vec<u8>),
+}
+
+impl Weighting {
+    /// The shifts for `layout`: one per subband, then the low-pass block.
+    pub fn shifts(&self, layout: &Layout) -> Vec<u8> {
+        let n = layout.len();
+        match self {
+            Weighting::None => vec![0; n + 1],
+            Weighting::Surface => (0..=n).map(|j| (j / 3).min(31) as u8).collect(),
+            Weighting::Shifts(w) => w.clone(),
+        }
+    }
 }
 
 impl Default for EncodeOptions {
@@ -40,7 +65,7 @@ impl Default for EncodeOptions {
             entropy: Entropy::Arithmetic,
             max_bytes: None,
             steps: None,
-            weights: Vec::new(),
+            weighting: Weighting::Surface,
         }
     }
 }
@@ -110,21 +135,17 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
     let time_transform = t0.elapsed();
 
     let t1 = Instant::now();
+    let weights = opts.weighting.shifts(&layout);
     let full = coder::encode(
         &coeffs,
         &layout,
         &CoderOptions {
             entropy: opts.entropy,
-            weights: opts.weights.clone(),
+            weights: weights.clone(),
             max_bytes: None,
         },
     )?;
     let passes_total = full.passes.len();
-    let weights = if opts.weights.is_empty() {
-        vec![0; layout.len() + 1]
-    } else {
-        opts.weights.clone()
-    };
     let mut file = SdvFile {
         header: Header {
             version_major: header::VERSION_MAJOR,

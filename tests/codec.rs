@@ -1,7 +1,7 @@
 //! The progressive codec end to end (paper V and VI): exact full decode, every prefix
 //! decodes, quality grows with the bytes, determinism, size limits, bad files.
 
-use libsdv::codec::{encode_mesh, transform, Budget, Decoder, EncodeOptions};
+use libsdv::codec::{encode_mesh, transform, Budget, Decoder, EncodeOptions, Weighting};
 use libsdv::coder::Entropy;
 use libsdv::distance::{mesh_distance, DistanceOptions};
 use libsdv::metric::{compare, CompareOptions};
@@ -48,11 +48,11 @@ fn encoding_twice_gives_identical_bytes() {
     assert_eq!(a, b);
 }
 
-/// Every prefix (at a stride) decodes. The surface error falls with every whole bit plane;
-/// within a plane, the sorting pass (new coefficients at the middle of their interval) may lift
-/// it by a few percent near the grid's floor before the refinement pass brings it down, so
-/// every pass boundary is held within 10 % of the best so far. The full file is close to the
-/// unquantised remesh.
+/// Every prefix (at a stride) decodes, and the surface error falls as passes arrive. Once the
+/// surface has its shape (above 30 dB; before that the first few hundred bytes can move a
+/// blob either way), every pass boundary is within 5 % of the best error so far: the 5 % covers
+/// the metric's sampling noise and the jitter at the grid's floor, where the last passes only
+/// move vertices by fractions of a quantisation step. The full file is near the remesh floor.
 #[test]
 fn every_prefix_decodes_and_error_falls_at_pass_boundaries() {
     let mesh = data("bunny_npm.ply");
@@ -72,7 +72,6 @@ fn every_prefix_decodes_and_error_falls_at_pass_boundaries() {
         seed: 1,
     };
     let mut best = f64::INFINITY;
-    let mut last_plane = f64::INFINITY;
     let mut seen = 0;
     for k in 0..=dec.passes().len() {
         let out = dec.decode(Budget::Passes(k), 0).unwrap();
@@ -81,20 +80,11 @@ fn every_prefix_decodes_and_error_falls_at_pass_boundaries() {
             continue;
         }
         let c = compare(&mesh, &m, &metric).unwrap();
-        // Allow for the sampling noise of the metric itself.
-        assert!(c.rms <= best * 1.10, "pass {k}: {} after {best}", c.rms);
-        if k % 2 == 0 {
-            // A whole number of planes (each is a sorting then a refinement pass); 1 % is the
-            // metric's own sampling noise.
-            assert!(
-                c.rms <= last_plane * 1.01,
-                "plane end {k}: {} after {last_plane}",
-                c.rms
-            );
-            last_plane = c.rms;
+        if c.psnr > 30.0 {
+            assert!(c.rms <= best * 1.05, "pass {k}: {} after {best}", c.rms);
+            seen += 1;
         }
         best = best.min(c.rms);
-        seen += 1;
     }
     assert!(seen > 5);
     assert!(best < 1e-3, "full file rms {best}");
@@ -174,4 +164,29 @@ fn bad_files_give_clear_errors() {
         .decode(Budget::Bytes(dec.payload_offset() - 1), 0)
         .unwrap_err();
     assert!(e.to_string().contains("headers"));
+}
+
+/// Surface weighting (paper VIII) sends the coarse subbands' bits first: at a mid-size budget
+/// the surface is better than with plain SPIHT order.
+#[test]
+fn surface_weighting_beats_plain_order_at_mid_rates() {
+    let mesh = data("bunny_npm.ply");
+    let metric = CompareOptions {
+        samples: 50_000,
+        seed: 3,
+    };
+    let psnr = |weighting: Weighting| {
+        let mut o = options(64);
+        o.weighting = weighting;
+        let (bytes, _) = encode_mesh(&mesh, &o).unwrap();
+        let d = Decoder::open(&bytes)
+            .unwrap()
+            .decode(Budget::Bytes(5000), 0)
+            .unwrap();
+        compare(&mesh, &extract_mesh(&d.volume), &metric)
+            .unwrap()
+            .psnr
+    };
+    let (w, n) = (psnr(Weighting::Surface), psnr(Weighting::None));
+    assert!(w > n + 1.0, "weighted {w:.2} dB, plain {n:.2} dB");
 }

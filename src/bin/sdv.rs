@@ -2,7 +2,7 @@
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use libsdv::codec::{self, Budget, Decoder, EncodeOptions};
+use libsdv::codec::{self, Budget, Decoder, EncodeOptions, Weighting};
 use libsdv::coder::Entropy;
 use libsdv::distance::{mesh_distance, DistanceOptions, DistanceStats, SignMethod};
 use libsdv::metric::{compare, CompareOptions};
@@ -140,6 +140,15 @@ struct CodecArgs {
     /// Lifting steps (default: as many whole levels as leave a low-pass block of 2 or more).
     #[arg(long)]
     steps: Option<usize>,
+    /// Bit order across subbands: surface (one bit per level, paper VIII) or none (plain SPIHT).
+    #[arg(long, value_enum, default_value_t = WeightingArg::Surface)]
+    weighting: WeightingArg,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum WeightingArg {
+    Surface,
+    None,
 }
 
 #[derive(Args)]
@@ -348,7 +357,10 @@ fn encode_options(grid: &GridArgs, c: &CodecArgs) -> EncodeOptions {
         },
         max_bytes: c.size,
         steps: c.steps,
-        weights: Vec::new(),
+        weighting: match c.weighting {
+            WeightingArg::Surface => Weighting::Surface,
+            WeightingArg::None => Weighting::None,
+        },
     }
 }
 
