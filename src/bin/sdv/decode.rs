@@ -1,0 +1,49 @@
+//! `sdv decode`.
+
+use super::common::*;
+
+/// Decode a .sdv file (or any prefix of one) to a mesh.
+#[derive(clap::Args)]
+pub(crate) struct DecodeArgs {
+    pub(crate) input: PathBuf,
+    #[arg(short, long)]
+    pub(crate) output: PathBuf,
+    #[command(flatten)]
+    pub(crate) budget: BudgetArgs,
+    /// Resolution level: 0 is full, each level halves the grid.
+    #[arg(long, default_value_t = 0)]
+    pub(crate) level: usize,
+}
+
+pub(crate) fn run(args: DecodeArgs) -> Result<()> {
+    let DecodeArgs {
+        input,
+        output,
+        budget,
+        level,
+    } = args;
+    let d = open_sdv(&input)?;
+    let t = Instant::now();
+    let dec =
+        stage("decoding", || d.decode(budget.budget(), level)).map_err(|e| named(&input, e))?;
+    let td = t.elapsed();
+    let t = Instant::now();
+    let out = stage("marching cubes", || surface::extract_mesh(&dec.volume));
+    let [nx, ny, nz] = dec.volume.grid.dims;
+    println!(
+        "decoded       {} bytes, {} passes{}, level {level} ({nx} x {ny} x {nz}), {:.3} s",
+        dec.bytes_used,
+        dec.passes_complete,
+        if dec.complete { " (complete)" } else { "" },
+        td.as_secs_f64()
+    );
+    println!(
+        "surface       {:.3} s, {} vertices, {} triangles",
+        t.elapsed().as_secs_f64(),
+        out.positions.len(),
+        out.triangles.len()
+    );
+    mesh::write(&output, &out)?;
+    println!("wrote         {}", output.display());
+    Ok(())
+}
