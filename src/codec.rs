@@ -384,3 +384,102 @@ impl Decoder {
         )
     }
 }
+
+/// [`encode_volume_to_psnr`] of the mesh's distance volume, measured against the mesh.
+pub fn encode_mesh_to_psnr(
+    mesh: &Mesh,
+    opts: &EncodeOptions,
+    target_psnr: f64,
+    samples: usize,
+) -> Result<(Vec<u8>, EncodeReport, f64)> {
+    mesh.validate("mesh")?;
+    let (lo, hi) = mesh
+        .bounds()
+        .ok_or_else(|| Error::invalid("mesh has no triangles"))?;
+    let grid = Grid::around(lo, hi, opts.sizing)?;
+    let (vol, stats) = mesh_distance(mesh, &grid, &DistanceOptions { sign: opts.sign })?;
+    let (bytes, mut report, psnr) = encode_volume_to_psnr(&vol, mesh, opts, target_psnr, samples)?;
+    report.distance = Some(stats);
+    Ok((bytes, report, psnr))
+}
+
+/// The shortest prefix of an encoding of `vol` whose decoded surface reaches `target_psnr`
+/// against `reference` (dB, by the Metro-style metric with `samples` samples), cut into a file
+/// of that size.
+///
+/// The encoder's own estimate: it decodes prefixes of the full file, extracts their surfaces
+/// and measures them against `mesh`, first at pass boundaries, then bisecting bytes inside the
+/// pass that crosses the target. Returns the file, its report and the PSNR it reaches; when
+/// even the whole file falls short, the whole file and its PSNR.
+pub fn encode_volume_to_psnr(
+    vol: &Volume<f32>,
+    reference: &Mesh,
+    opts: &EncodeOptions,
+    target_psnr: f64,
+    samples: usize,
+) -> Result<(Vec<u8>, EncodeReport, f64)> {
+    use crate::metric::{compare, CompareOptions};
+    if !target_psnr.is_finite() {
+        return Err(Error::invalid(format!(
+            "target PSNR {target_psnr} is not finite"
+        )));
+    }
+    let full_opts = EncodeOptions {
+        max_bytes: None,
+        ..opts.clone()
+    };
+    let (full, report) = encode_volume(vol, &full_opts)?;
+    let dec = Decoder::open(&full)?;
+    let metric = CompareOptions {
+        samples,
+        ..CompareOptions::default()
+    };
+    let psnr_at = |n: usize| -> Result<f64> {
+        let d = dec.decode(Budget::Bytes(n), 0)?;
+        let m = crate::surface::extract_mesh(&d.volume);
+        if m.triangles.is_empty() {
+            return Ok(f64::NEG_INFINITY);
+        }
+        Ok(compare(reference, &m, &metric)?.psnr)
+    };
+    let off = dec.payload_offset();
+    let mut ends: Vec<usize> = dec.passes().iter().map(|p| off + p.end as usize).collect();
+    ends.dedup();
+    // First pass boundary that reaches the target (binary search; quality grows with passes).
+    let (mut lo, mut hi) = (0usize, ends.len());
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        if psnr_at(ends[mid])? >= target_psnr {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    if lo == ends.len() {
+        let p = psnr_at(full.len())?;
+        return Ok((full, report, p));
+    }
+    // Bisect bytes inside that pass.
+    let (mut a, mut b) = (if lo == 0 { off } else { ends[lo - 1] }, ends[lo]);
+    while b - a > (b / 200).max(16) {
+        let mid = (a + b) / 2;
+        if psnr_at(mid)? >= target_psnr {
+            b = mid;
+        } else {
+            a = mid;
+        }
+    }
+    // A file of `b + 4` bytes holds the payload prefix that `Bytes(b)` of the full file decodes
+    // (the cut file's DATA chunk ends with its 4-byte CRC).
+    let cut_opts = EncodeOptions {
+        max_bytes: Some(b + 4),
+        ..opts.clone()
+    };
+    let (bytes, report) = encode_volume(vol, &cut_opts)?;
+    let reached = {
+        let d = Decoder::open(&bytes)?.decode(Budget::All, 0)?;
+        let m = crate::surface::extract_mesh(&d.volume);
+        compare(reference, &m, &metric)?.psnr
+    };
+    Ok((bytes, report, reached))
+}

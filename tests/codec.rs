@@ -190,3 +190,30 @@ fn surface_weighting_beats_plain_order_at_mid_rates() {
     let (w, n) = (psnr(Weighting::Surface), psnr(Weighting::None));
     assert!(w > n + 1.0, "weighted {w:.2} dB, plain {n:.2} dB");
 }
+
+/// Rate control by error: the file is cut where the encoder's own measurement crosses the
+/// target, so the whole file reaches it and is smaller than the complete coding.
+#[test]
+fn psnr_target_gives_the_shortest_file_that_reaches_it() {
+    let mesh = data("bunny_npm.ply");
+    let o = options(64);
+    let (full, _) = encode_mesh(&mesh, &o).unwrap();
+    let (bytes, _, reached) = libsdv::codec::encode_mesh_to_psnr(&mesh, &o, 58.0, 50_000).unwrap();
+    assert!(reached >= 58.0, "{reached}");
+    assert!(
+        bytes.len() < full.len() / 2,
+        "{} of {}",
+        bytes.len(),
+        full.len()
+    );
+    let d = Decoder::open(&bytes)
+        .unwrap()
+        .decode(Budget::All, 0)
+        .unwrap();
+    let metric = CompareOptions {
+        samples: 50_000,
+        ..CompareOptions::default()
+    };
+    let c = compare(&mesh, &extract_mesh(&d.volume), &metric).unwrap();
+    assert!((c.psnr - reached).abs() < 1e-9);
+}

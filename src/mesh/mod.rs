@@ -43,6 +43,11 @@ impl Mesh {
         if self.triangles.is_empty() {
             return Err(Error::invalid(format!("{name}: mesh has no triangles")));
         }
+        self.validate_contents(name)
+    }
+
+    /// The checks of [`Mesh::validate`] but the first: an empty mesh passes.
+    pub fn validate_contents(&self, name: &str) -> Result<()> {
         let n = self.positions.len();
         for (i, t) in self.triangles.iter().enumerate() {
             if let Some(&v) = t.iter().find(|&&v| v as usize >= n) {
@@ -305,40 +310,16 @@ pub fn write(path: &Path, mesh: &Mesh) -> Result<()> {
             )));
         }
     };
-    mesh.validate(&name)?;
+    // An empty mesh is written as an empty file of its format (a decoded prefix may have no
+    // surface yet); otherwise the indices and coordinates must be sound.
+    mesh.validate_contents(&name)?;
     if mesh.positions.len() > i32::MAX as usize {
         return Err(Error::TooLarge(format!(
             "{name}: {} vertices do not fit 32-bit signed indices",
             mesh.positions.len()
         )));
     }
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let file_name = path
-        .file_name()
-        .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    static SERIAL: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-    let serial = SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let tmp = dir.join(format!(".{file_name}.tmp{}-{serial}", std::process::id()));
-    let result = (|| -> std::io::Result<()> {
-        let file = std::fs::File::create(&tmp)?;
-        let mut w = std::io::BufWriter::new(file);
-        encode(mesh, &mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        Ok(())
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::io(path, e));
-    }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, e)
-    })
+    crate::io::write_atomic(path, |w| encode(mesh, w))
 }
 
 #[cfg(test)]

@@ -32,8 +32,15 @@ pub(crate) struct GridArgs {
 #[derive(Args)]
 pub(crate) struct CodecArgs {
     /// Largest file size: bytes, or with a unit (30KB, 1.5MB; KB = 1000 bytes, KiB = 1024).
-    #[arg(long, value_parser = parse_size)]
+    #[arg(long, value_parser = parse_size, conflicts_with_all = ["psnr", "error"])]
     pub(crate) size: Option<usize>,
+    /// Stop at the shortest prefix whose surface reaches this PSNR (dB), by the encoder's own
+    /// measurement against the input mesh.
+    #[arg(long, conflicts_with = "error")]
+    pub(crate) psnr: Option<f64>,
+    /// Like --psnr, as a relative RMS surface error (PSNR = 20·log10(1/error)).
+    #[arg(long)]
+    pub(crate) error: Option<f64>,
     /// Entropy coder: arithmetic, or raw bits then deflate (the paper's gzip back end).
     #[arg(long, value_enum, default_value_t = EntropyArg::Arithmetic)]
     pub(crate) entropy: EntropyArg,

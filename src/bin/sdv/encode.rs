@@ -27,8 +27,17 @@ pub(crate) fn run(args: EncodeArgs) -> Result<()> {
     let opts = encode_options(&grid, &c);
     let (vol, stats) = distance(&m, &g, &grid.options()).map_err(|e| named(&input, e))?;
     print_distance(&stats, opts.sign);
-    let (bytes, report) = stage("wavelet and coding", || codec::encode_volume(&vol, &opts))
-        .map_err(|e| named(&input, e))?;
+    let target = c.psnr.or(c.error.map(|e| 20.0 * (1.0 / e).log10()));
+    let (bytes, report) = match target {
+        None => stage("wavelet and coding", || codec::encode_volume(&vol, &opts)),
+        Some(db) => stage("fitting the size to the target error", || {
+            let (bytes, report, reached) =
+                codec::encode_volume_to_psnr(&vol, &m, &opts, db, 200_000)?;
+            println!("target        {db:.2} dB; reached {reached:.2} dB");
+            Ok((bytes, report))
+        }),
+    }
+    .map_err(|e| named(&input, e))?;
     print_report(&report);
     libsdv::io::write_atomic(&output, |w| w.write_all(&bytes))?;
     println!("wrote         {}", output.display());

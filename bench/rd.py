@@ -1,0 +1,246 @@
+#!/usr/bin/env python3
+"""Rate–distortion benchmark: bytes against PSNR for every prefix of one .sdv file per mesh,
+beside the raw+deflate (paper) mode and the peers a user would pick instead:
+
+- Draco alone at quantisation 6–14 (DracoPy),
+- quadric simplification (pymeshlab) followed by Draco,
+- SZ3 (pysz) on the distance volume clamped to ±2 cells, then marching cubes (scikit-image).
+
+Every result is measured with the same Metro-style metric: `sdv compare` (symmetric RMS over
+area-uniform samples, relative to the original's bounding-box diagonal; it agrees with MeshLab's
+Metro filter within 0.1 dB, see bench/metro.py). Run through bench/rd.sh, which makes the Python
+environment. Writes bench/results/rd.json and prints one table per mesh.
+"""
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SDV = os.path.join(ROOT, "target", "release", "sdv")
+SHARED = os.path.join(os.path.dirname(ROOT), "shared", "data", "meshes")
+
+# mesh file, sdv resolution, SZ3 grid resolution
+MESHES = {
+    "horse": ("horse.ply", 256, 138),
+    "fertility": ("fertility_libigl.off", 160, 96),
+    "rocker-arm": ("rocker-arm.off", 160, 96),
+    "kitten": ("kitten.obj", 160, 96),
+    "footbones": ("footbones.ply", 192, 128),
+}
+BUDGETS_KB = [1, 2, 3, 4, 6, 8, 10, 12, 16, 20, 24, 32, 40, 50, 64, 80, 100, 128, 160, 200]
+
+
+def sh(*args):
+    return subprocess.run(args, check=True, capture_output=True, text=True).stdout
+
+
+def psnr(original, decoded, samples):
+    out = sh(SDV, "compare", original, decoded, "--json", "--samples", str(samples))
+    v = json.loads(out)["psnr"]
+    return float("inf") if v is None else v
+
+
+def write_ply(path, verts, faces):
+    verts = np.ascontiguousarray(verts, dtype="<f4")
+    faces = np.ascontiguousarray(faces, dtype="<u4")
+    head = (
+        "ply\nformat binary_little_endian 1.0\n"
+        f"element vertex {len(verts)}\nproperty float x\nproperty float y\nproperty float z\n"
+        f"element face {len(faces)}\nproperty list uchar uint vertex_indices\nend_header\n"
+    )
+    rec = np.empty(len(faces), dtype=[("n", "u1"), ("i", "<u4", (3,))])
+    rec["n"] = 3
+    rec["i"] = faces
+    with open(path, "wb") as f:
+        f.write(head.encode())
+        f.write(verts.tobytes())
+        f.write(rec.tobytes())
+
+
+def load_mesh(path):
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.load_new_mesh(path)
+    m = ms.current_mesh()
+    return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
+
+
+def sdv_series(name, path, res, entropy, tmp, samples, weighting="surface"):
+    out = os.path.join(tmp, f"{name}_{entropy}_{weighting}.sdv")
+    sh(SDV, "encode", path, "-o", out, "--resolution", str(res), "--entropy", entropy,
+       "--weighting", weighting)
+    info = json.loads(sh(SDV, "info", out, "--json"))
+    size = os.path.getsize(out)
+    ends = [p["end"] for p in info["passes"]]
+    points = []
+    budgets = sorted(set([e for e in ends if e > info["payload_offset"]] +
+                         [b * 1000 for b in BUDGETS_KB if b * 1000 < size] + [size]))
+    dec = os.path.join(tmp, "dec.ply")
+    for b in budgets:
+        log = sh(SDV, "decode", out, "-o", dec, "--bytes", str(b))
+        if " 0 triangles" in log:
+            continue
+        points.append({"bytes": b, "psnr": psnr(path, dec, samples), "pass_end": b in ends})
+    return {"size": size, "pass_ends": ends, "points": points}
+
+
+def draco_series(path, tmp, samples):
+    import DracoPy
+
+    v, f = load_mesh(path)
+    pts = []
+    dec = os.path.join(tmp, "draco.ply")
+    for q in range(6, 15):
+        buf = DracoPy.encode(v, f, quantization_bits=q, compression_level=10)
+        m = DracoPy.decode(buf)
+        write_ply(dec, np.asarray(m.points), np.asarray(m.faces).reshape(-1, 3))
+        pts.append({"bytes": len(buf), "psnr": psnr(path, dec, samples), "q": q})
+    return pts
+
+
+def quadric_draco_series(path, tmp, samples):
+    import DracoPy
+    import pymeshlab
+
+    v, f = load_mesh(path)
+    pts = []
+    dec = os.path.join(tmp, "qdraco.ply")
+    for frac in [1 / 64, 1 / 32, 1 / 16, 1 / 8, 1 / 4, 1 / 2]:
+        target = max(100, int(len(f) * frac))
+        ms = pymeshlab.MeshSet()
+        ms.add_mesh(pymeshlab.Mesh(v, f))
+        ms.meshing_decimation_quadric_edge_collapse(targetfacenum=target, preservenormal=True,
+                                                    qualitythr=0.5, optimalplacement=True)
+        m = ms.current_mesh()
+        sv, sf = m.vertex_matrix(), m.face_matrix()
+        for q in (10, 12, 14):
+            buf = DracoPy.encode(sv, sf, quantization_bits=q, compression_level=10)
+            d = DracoPy.decode(buf)
+            write_ply(dec, np.asarray(d.points), np.asarray(d.faces).reshape(-1, 3))
+            pts.append({"bytes": len(buf), "psnr": psnr(path, dec, samples),
+                        "faces": int(target), "q": q})
+    return pareto(pts)
+
+
+def read_nrrd(path):
+    with open(path, "rb") as fh:
+        data = fh.read()
+    head, body = data.split(b"\n\n", 1)
+    fields = dict(l.split(": ", 1) for l in head.decode().splitlines()[1:] if ": " in l)
+    nx, ny, nz = map(int, fields["sizes"].split())
+    h = float(fields["space directions"].split(")")[0].strip("(").split(",")[0])
+    origin = [float(x) for x in fields["space origin"].strip("()").split(",")]
+    vol = np.frombuffer(body, dtype="<f4").reshape(nz, ny, nx)
+    return vol, h, origin
+
+
+def sz3_series(path, res, tmp, samples):
+    from pysz import sz, szConfig, szErrorBoundMode
+    from skimage.measure import marching_cubes
+
+    nrrd = os.path.join(tmp, "field.nrrd")
+    sh(SDV, "sdf", path, "-o", nrrd, "--resolution", str(res))
+    vol, h, origin = read_nrrd(nrrd)
+    clamped = np.clip(vol, -2 * h, 2 * h).astype(np.float32)
+    pts = []
+    dec = os.path.join(tmp, "sz3.ply")
+    for k in [1, 2, 4, 8, 16, 32, 64]:
+        cfg = szConfig()
+        cfg.errorBoundMode = szErrorBoundMode.ABS
+        cfg.absErrorBound = h / k
+        comp, _ = sz.compress(clamped, cfg)
+        back = sz.decompress(comp, np.float32, clamped.shape)
+        if not (back.min() < 0 < back.max()):
+            continue
+        verts, faces, _, _ = marching_cubes(back, 0.0, spacing=(h, h, h))
+        verts = verts[:, ::-1] + np.array(origin)
+        write_ply(dec, verts, faces)
+        pts.append({"bytes": int(len(comp)), "psnr": psnr(path, dec, samples), "bound_cells": 1 / k})
+    return pts
+
+
+def pareto(points):
+    best = []
+    for p in sorted(points, key=lambda p: p["bytes"]):
+        if not best or p["psnr"] > best[-1]["psnr"]:
+            best.append(p)
+    return best
+
+
+def at_budget(points, budget):
+    """Best PSNR of the sdv curve using at most `budget` bytes."""
+    ok = [p["psnr"] for p in points if p["bytes"] <= budget]
+    return max(ok) if ok else float("nan")
+
+
+def crossing(ours, peer):
+    """Smallest size where the sdv curve is at least as good as the peer's (linear in log-bytes)."""
+    for p in sorted(peer, key=lambda p: p["bytes"]):
+        if at_budget(ours, p["bytes"]) < p["psnr"]:
+            return p["bytes"]
+    return None
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--meshes", default=",".join(MESHES))
+    ap.add_argument("--samples", type=int, default=200000)
+    ap.add_argument("--out", default=os.path.join(ROOT, "bench", "results", "rd.json"))
+    args = ap.parse_args()
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in args.meshes.split(","):
+            file, res, sz_res = MESHES[name]
+            path = os.path.join(SHARED, file)
+            print(f"== {name} ({file}), sdv at --resolution {res}", file=sys.stderr)
+            r = {
+                "resolution": res,
+                "sdv": sdv_series(name, path, res, "arithmetic", tmp, args.samples),
+                "sdv_plain_order": sdv_series(name, path, res, "arithmetic", tmp, args.samples,
+                                              "none"),
+                "raw_deflate": sdv_series(name, path, res, "raw", tmp, args.samples),
+                "draco": draco_series(path, tmp, args.samples),
+                "quadric_draco": quadric_draco_series(path, tmp, args.samples),
+                "sz3": sz3_series(path, sz_res, tmp, args.samples),
+            }
+            results[name] = r
+            report(name, r)
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    with open(args.out, "w") as fh:
+        json.dump(results, fh, indent=1)
+    print(f"wrote {args.out}", file=sys.stderr)
+
+
+def report(name, r):
+    ours = r["sdv"]["points"]
+    print(f"\n### {name} (sdv at --resolution {r['resolution']}, one file of {r['sdv']['size']} bytes)\n")
+    print("| budget | sdv (dB) | sdv plain order (dB) | raw+deflate (dB) |")
+    print("|---:|---:|---:|---:|")
+    for kb in [2, 4, 8, 10, 12, 16, 20, 32, 50, 64, 100]:
+        b = kb * 1000
+        print(f"| {kb} KB | {at_budget(ours, b):.2f} | {at_budget(r['sdv_plain_order']['points'], b):.2f}"
+              f" | {at_budget(r['raw_deflate']['points'], b):.2f} |")
+    a, w = r["sdv"]["pass_ends"], r["raw_deflate"]["pass_ends"]
+    ratios = [1 - x / y for x, y in zip(a, w) if y > 0]
+    if ratios:
+        print(f"\narithmetic vs raw+deflate at equal pass: {100 * min(ratios):.1f} % to "
+              f"{100 * max(ratios):.1f} % smaller")
+    for peer in ("draco", "quadric_draco", "sz3"):
+        print(f"\n{peer}: " + ", ".join(f"{p['bytes'] / 1000:.1f} KB → {p['psnr']:.2f} dB"
+                                        for p in r[peer]))
+        print(f"  sdv at the same sizes: " + ", ".join(f"{at_budget(ours, p['bytes']):.2f}"
+                                                      for p in r[peer]))
+        c = crossing(ours, r[peer])
+        print(f"  sdv is at least as good as {peer} up to: "
+              + ("every size measured" if c is None else f"{c / 1000:.1f} KB"))
+
+
+if __name__ == "__main__":
+    main()
