@@ -39,30 +39,41 @@ pub fn propagate(field: &mut Field, zero_set: Vec<u32>) -> u64 {
     }
     let mut queue: VecDeque<u32> = zero_set.into();
     let mut updates = 0u64;
-    let [nx, ny, _] = grid.dims;
+    let [nx, ny, nz] = grid.dims;
+    let (o, h) = (grid.origin, grid.h);
     while let Some(s) = queue.pop_front() {
         let s = s as usize;
         queued[s] = false;
         let cp = field.cp[s].map(|c| c as f64);
         let sign = if field.amb[s] { 0 } else { field.sign[s] };
-        for_each_neighbour(&grid, s, |t| {
-            let p = grid.position(t % nx, (t / nx) % ny, t / (nx * ny));
-            let d2 = crate::geometry::dist2(p, cp) as f32;
-            if d2 < field.d2[t] {
-                field.d2[t] = d2;
-                field.cp[t] = field.cp[s];
-                field.feature[t] = field.feature[s];
-                if sign != 0 {
-                    field.sign[t] = sign;
-                    field.amb[t] = false;
-                }
-                updates += 1;
-                if !queued[t] {
-                    queued[t] = true;
-                    queue.push_back(t as u32);
+        let (i, j, k) = (s % nx, (s / nx) % ny, s / (nx * ny));
+        for kk in k.saturating_sub(1)..=(k + 1).min(nz - 1) {
+            let dz = o[2] + h * kk as f64 - cp[2];
+            for jj in j.saturating_sub(1)..=(j + 1).min(ny - 1) {
+                let dy = o[1] + h * jj as f64 - cp[1];
+                let dyz = dy * dy + dz * dz;
+                let row = nx * (jj + ny * kk);
+                for ii in i.saturating_sub(1)..=(i + 1).min(nx - 1) {
+                    let t = ii + row;
+                    let dx = o[0] + h * ii as f64 - cp[0];
+                    let d2 = (dx * dx + dyz) as f32;
+                    if d2 < field.d2[t] {
+                        field.d2[t] = d2;
+                        field.cp[t] = field.cp[s];
+                        field.feature[t] = field.feature[s];
+                        if sign != 0 {
+                            field.sign[t] = sign;
+                            field.amb[t] = false;
+                        }
+                        updates += 1;
+                        if !queued[t] {
+                            queued[t] = true;
+                            queue.push_back(t as u32);
+                        }
+                    }
                 }
             }
-        });
+        }
     }
     updates
 }
