@@ -11,6 +11,7 @@ pub mod coder;
 pub mod distance;
 pub mod error;
 pub mod export;
+pub mod field;
 pub mod format;
 pub mod geometry;
 pub mod io;

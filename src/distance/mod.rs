@@ -2,16 +2,20 @@
 //! then closest-point propagation over the whole grid, carrying signs.
 //!
 //! - [`zero_set`]: zero-set initialisation for triangle meshes (IV.C) and the sign rules.
+//! - [`isosurface`]: zero-set initialisation for isosurfaces of scalar fields (IV.B).
 //! - [`propagate`]: the FIFO closest-point propagation over 26 neighbours (IV.A).
 
 pub mod exact;
+pub mod isosurface;
 pub mod propagate;
 pub mod sign;
 pub mod zero_set;
 
+use crate::field::ScalarField;
 use crate::{Grid, Mesh, Result, Volume};
 use std::time::{Duration, Instant};
 
+pub use isosurface::IsoOptions;
 pub use sign::SignMethod;
 
 /// Per-sample state shared by the zero set and the propagation.
@@ -147,5 +151,52 @@ pub fn mesh_distance(
             *s = -*s;
         }
     }
+    Ok((field.to_volume(), stats))
+}
+
+/// The signed-distance volume of the `opts.iso` isosurface of `scalar` on `grid` (paper IV.B
+/// then IV.A): positive where `f ≥ f0`. The grid should lie inside the field's box (see
+/// [`ScalarField::distance_grid`]); the field is trilinearly interpolated at its samples.
+pub fn field_distance(
+    scalar: &ScalarField,
+    grid: &Grid,
+    opts: &IsoOptions,
+) -> Result<(Volume<f32>, DistanceStats)> {
+    scalar.validate("field")?;
+    if !opts.iso.is_finite() {
+        return Err(crate::Error::invalid(format!(
+            "iso value {} is not finite",
+            opts.iso
+        )));
+    }
+    grid.check_memory(BYTES_PER_SAMPLE + 4)?;
+    let mut field = Field::new(*grid)?;
+    let mut stats = DistanceStats::default();
+
+    let t0 = Instant::now();
+    let values = isosurface::resample(scalar, grid);
+    let queue = isosurface::initialise(scalar, &values, opts, &mut field);
+    drop(values);
+    if queue.is_empty() {
+        let range = scalar
+            .range()
+            .map(|(lo, hi)| format!("values {lo} to {hi}"))
+            .unwrap_or_else(|| "no finite values".into());
+        return Err(crate::Error::invalid(format!(
+            "iso value {}: the field has no isosurface on this grid ({range})",
+            opts.iso
+        )));
+    }
+    stats.zero_set = queue.len();
+    stats.time_zero_set = t0.elapsed();
+
+    let t1 = Instant::now();
+    // Signs are known everywhere from the field; propagation only carries closest points.
+    let signs = field.sign.clone();
+    stats.updates = propagate::propagate(&mut field, queue);
+    field.sign = signs;
+    stats.time_propagation = t1.elapsed();
+    let outside_zero_set = (grid.len() - stats.zero_set).max(1);
+    stats.updates_per_sample = stats.updates as f64 / outside_zero_set as f64;
     Ok((field.to_volume(), stats))
 }

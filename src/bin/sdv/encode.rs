@@ -1,36 +1,99 @@
-//! `sdv encode`.
+//! `sdv encode`: a mesh, or an isosurface of a volume file with `--iso` (paper IV.B).
 
 use super::common::*;
+use super::isosurface::{print_field, FieldArgs};
+use libsdv::distance::isosurface::keep_sides;
+use libsdv::distance::{field_distance, IsoOptions};
 
-/// Encode a mesh as a progressive .sdv file.
+/// Encode a mesh, or the isosurface of a volume (`--iso`), as a progressive .sdv file.
 #[derive(clap::Args)]
 pub(crate) struct EncodeArgs {
     pub(crate) input: PathBuf,
     #[arg(short, long)]
     pub(crate) output: PathBuf,
+    /// Treat the input as a scalar volume (NRRD, MetaImage, VTK, NIfTI, INRIMAGE, raw) and
+    /// encode its isosurface at this value. The grid is the field's own unless --resolution
+    /// or --cell say otherwise (anisotropic fields: cell = the smallest spacing).
+    #[arg(long)]
+    pub(crate) iso: Option<f64>,
+    /// With --iso: Newton iterations refining each linearised closest point.
+    #[arg(long, default_value_t = 0, requires = "iso")]
+    pub(crate) newton: usize,
     #[command(flatten)]
     pub(crate) grid: GridArgs,
     #[command(flatten)]
     pub(crate) codec: CodecArgs,
+    #[command(flatten)]
+    pub(crate) field: FieldArgs,
 }
 
 pub(crate) fn run(args: EncodeArgs) -> Result<()> {
+    if let Some(iso) = args.iso {
+        return run_field(args, iso);
+    }
     let EncodeArgs {
         input,
         output,
         grid,
         codec: c,
+        ..
     } = args;
+    if libsdv::field::is_volume_path(&input) {
+        return Err(Error::invalid(format!(
+            "{}: a volume file needs --iso VALUE (the isosurface to encode)",
+            input.display()
+        )));
+    }
     let m = read_mesh_for(&input, &grid)?;
     let g = grid_for(&m, grid.sizing(), &input)?;
     print_grid(&g);
     let opts = encode_options(&grid, &c);
     let (vol, stats) = distance(&m, &g, &grid.options()).map_err(|e| named(&input, e))?;
     print_distance(&stats, opts.sign);
-    let (bytes, report) = stage("wavelet and coding", || codec::encode_volume(&vol, &opts))
-        .map_err(|e| named(&input, e))?;
+    finish(&vol, &opts, &input, &output)
+}
+
+fn run_field(args: EncodeArgs, iso: f64) -> Result<()> {
+    let EncodeArgs {
+        input,
+        output,
+        grid,
+        codec: c,
+        field,
+        newton,
+        ..
+    } = args;
+    let f = field.read(&input)?;
+    print_field(&f);
+    let sizing = (grid.resolution.is_some() || grid.cell.is_some()).then(|| grid.sizing());
+    let g = f.distance_grid(sizing).map_err(|e| named(&input, e))?;
+    print_grid(&g);
+    let opts = encode_options(&grid, &c);
+    let (mut vol, stats) = stage("distance transform", || {
+        field_distance(&f, &g, &IsoOptions { iso, newton })
+    })
+    .map_err(|e| named(&input, e))?;
+    drop(f);
+    println!(
+        "distance      {:.3} s (zero set {:.3} s, {} samples, newton {newton}; propagation {:.3} s, {:.2} updates per sample)",
+        (stats.time_zero_set + stats.time_propagation).as_secs_f64(),
+        stats.time_zero_set.as_secs_f64(),
+        stats.zero_set,
+        stats.time_propagation.as_secs_f64(),
+        stats.updates_per_sample
+    );
+    let moved = keep_sides(&mut vol, opts.quant * g.h);
+    println!(
+        "sign          field >= {iso} is positive; {moved} samples within one quantum of the surface kept on their side"
+    );
+    finish(&vol, &opts, &input, &output)
+}
+
+fn finish(vol: &Volume<f32>, opts: &EncodeOptions, input: &Path, output: &Path) -> Result<()> {
+    let (bytes, report) = stage("wavelet and coding", || codec::encode_volume(vol, opts))
+        .map_err(|e| named(input, e))?;
     print_report(&report);
-    libsdv::io::write_atomic(&output, |w| w.write_all(&bytes))?;
+    libsdv::io::write_atomic(output, |w| w.write_all(&bytes))?;
     println!("wrote         {}", output.display());
     Ok(())
 }

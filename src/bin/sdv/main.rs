@@ -22,6 +22,7 @@ mod decode;
 mod demo;
 mod encode;
 mod info;
+mod isosurface;
 mod remesh;
 mod sdf;
 
@@ -38,7 +39,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Encode a mesh as a progressive .sdv file.
+    /// Encode a mesh, or the isosurface of a volume (--iso), as a progressive .sdv file.
     Encode(encode::EncodeArgs),
     /// Decode a .sdv file (or any prefix of one) to a mesh.
     Decode(decode::DecodeArgs),
@@ -50,6 +51,8 @@ enum Command {
     Compare(compare::CompareArgs),
     /// A .sdv file's header, subbands and pass index; or a mesh's counts, bounds and topology.
     Info(info::InfoArgs),
+    /// Marching cubes of a scalar volume at --iso: the reference surface for `sdv compare`.
+    Isosurface(isosurface::IsosurfaceArgs),
     /// The main job on the built-in bunny: encode it, decode prefixes, measure each.
     Demo(demo::DemoArgs),
 }
@@ -73,6 +76,7 @@ fn run(command: Command) -> Result<()> {
         Command::Remesh(a) => remesh::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Info(a) => info::run(a),
+        Command::Isosurface(a) => isosurface::run(a),
         Command::Demo(a) => demo::run(a),
     }
 }
