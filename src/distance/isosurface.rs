@@ -47,10 +47,11 @@ pub fn resample(field: &ScalarField, grid: &crate::Grid) -> Vec<f32> {
         .collect()
 }
 
-/// Positive side of the iso value: `f ≥ f0`, NaN included (as marching cubes treats it).
+/// Positive side of the iso value: `f ≥ f0`, NaN included, compared in `f32` exactly as
+/// marching cubes of the field does.
 #[inline]
 pub fn positive(v: f32, iso: f64) -> bool {
-    !((v as f64) < iso)
+    v.partial_cmp(&(iso as f32)) != Some(std::cmp::Ordering::Less)
 }
 
 /// Initialises the zero set of the `opts.iso` isosurface in `field` from the resampled values
@@ -140,7 +141,8 @@ fn closest_point(
         }
         let t = (opts.iso - v) / g2;
         let q = [0, 1, 2].map(|a| (p[a] + t * g[a]).clamp(lo[a], hi[a]));
-        if !(dist2(q, x) <= limit2) {
+        let d2 = dist2(q, x);
+        if d2.is_nan() || d2 > limit2 {
             break;
         }
         p = q;

@@ -65,12 +65,10 @@ pub fn read(path: &Path) -> Result<ScalarField> {
             }
             "elementbyteordermsb" | "binarydatabyteordermsb" => big_endian = yes(value),
             "compresseddata" => compressed = yes(value),
-            "binarydata" => {
-                if !yes(value) {
-                    return Err(Error::NotSupported(format!(
-                        "{file}: BinaryData: False (ASCII MetaImage data)"
-                    )));
-                }
+            "binarydata" if !yes(value) => {
+                return Err(Error::NotSupported(format!(
+                    "{file}: BinaryData: False (ASCII MetaImage data)"
+                )));
             }
             "headersize" => {
                 header_size = value

@@ -288,8 +288,8 @@ impl ScalarField {
         self.validate("field")?;
         let mut m = crate::surface::try_extract_mesh_at(&self.index_volume(), iso)?;
         for p in &mut m.positions {
-            for a in 0..3 {
-                p[a] = (self.origin[a] + self.spacing[a] * p[a] as f64) as f32;
+            for (a, c) in p.iter_mut().enumerate() {
+                *c = (self.origin[a] + self.spacing[a] * *c as f64) as f32;
             }
         }
         Ok(m)
