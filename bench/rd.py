@@ -157,6 +157,8 @@ def sz3_series(path, res, tmp, samples):
         cfg.absErrorBound = h / k
         comp, _ = sz.compress(clamped, cfg)
         back = sz.decompress(comp, np.float32, clamped.shape)
+        if isinstance(back, tuple):
+            back = back[0]
         if not (back.min() < 0 < back.max()):
             continue
         verts, faces, _, _ = marching_cubes(back, 0.0, spacing=(h, h, h))

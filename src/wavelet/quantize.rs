@@ -46,7 +46,8 @@ pub fn check_step(q: f64) -> Result<()> {
 }
 
 /// Quantises distances with step `q`: `round(d / q)` (half away from zero), clamped to
-/// `±`[`MAX_QUANT`]; infinities clamp, NaN becomes 0.
+/// `±`[`MAX_QUANT`], and never 0: a result of 0 becomes −1 for a negative distance and +1
+/// otherwise, so no sample changes side. Infinities clamp, NaN becomes +1.
 ///
 /// # Panics
 /// If `q` is not finite and positive (see [`check_step`]).
@@ -61,7 +62,14 @@ pub fn quantize(dist: &[f32], q: f64) -> Vec<i32> {
         .map(|&d| {
             let v = (d as f64 * inv).round().clamp(-lim, lim);
             // NaN stays NaN through clamp; `as` maps it to 0.
-            v as i32
+            match v as i32 {
+                // Never 0: every sample stays at least one quantum on its own side (0 and above
+                // is outside), so a sample just inside cannot round onto the outside and a
+                // one-sample component survives a complete decode. The surface moves by < q.
+                0 if d < 0.0 => -1,
+                0 => 1,
+                v => v,
+            }
         })
         .collect()
 }
@@ -125,8 +133,16 @@ mod tests {
         let d: Vec<f32> = (0..1000).map(|i| (i as f32 - 500.0) * 0.00731).collect();
         let back = dequantize(&quantize(&d, q), q);
         for (a, b) in d.iter().zip(&back) {
-            assert!((a - b).abs() <= 0.5 * q as f32 + 1e-6, "{a} {b}");
+            // Near zero a sample is held one step on its own side.
+            let bound = if a.abs() < 0.5 * q as f32 { q } else { 0.5 * q };
+            assert!((a - b).abs() <= bound as f32 + 1e-6, "{a} {b}");
         }
+    }
+
+    #[test]
+    fn no_sample_quantises_to_zero_or_changes_side() {
+        let d = [-1e-9f32, -0.004, 0.0, 1e-9, 0.004, -0.006, 0.006];
+        assert_eq!(quantize(&d, 0.01), vec![-1, -1, 1, 1, 1, -1, 1]);
     }
 
     #[test]
@@ -135,7 +151,7 @@ mod tests {
             &[1e30, -1e30, f32::INFINITY, f32::NEG_INFINITY, f32::NAN, 2.5],
             1.0,
         );
-        assert_eq!(c, vec![MAX_QUANT, -MAX_QUANT, MAX_QUANT, -MAX_QUANT, 0, 3]);
+        assert_eq!(c, vec![MAX_QUANT, -MAX_QUANT, MAX_QUANT, -MAX_QUANT, 1, 3]);
         assert!(check_step(0.0).is_err());
         assert!(check_step(f64::NAN).is_err());
         assert!(check_step(1e-3).is_ok());
