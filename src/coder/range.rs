@@ -55,7 +55,7 @@ impl Context {
     }
 
     #[inline]
-    fn update(&mut self, bit: bool) {
+    pub(crate) fn update(&mut self, bit: bool) {
         let s = (1 + (self.n as u32 + 1).ilog2()).min(MAX_SHIFT);
         let p = self.p as u32;
         self.p = if bit {

@@ -48,23 +48,14 @@ const NONE: u32 = u32::MAX;
 const TYPE_B: u32 = 1 << 31;
 
 // Context indices (every context starts at `Context::INIT`).
-/// LIP significance: 3·class + neighbours; class 0 low-pass, 1 coarsest subbands (no
-/// parent), 2 + 2·(level > finest) + (parent significant).
 const LIP: usize = 0;
-/// Children of a significant type-A set: 3·(6·(child not in the finest level) +
-/// 3·(parent significant) + min(siblings already significant, 2)) + neighbours.
-const OFFSPRING: usize = LIP + 6 * 3;
-/// Type-A set: 2·(set's children are not in the finest level) + (root significant).
-const SET_A: usize = OFFSPRING + 12 * 3;
-/// Type-B set: 2·(set's grandchildren are not in the finest level) + (root significant).
-const SET_B: usize = SET_A + 4;
-/// Sign: 3·class + neighbour sign; class 0 low-pass, 1 no significant parent, 2 parent
-/// positive, 3 parent negative.
-const SIGN: usize = SET_B + 4;
-/// Refinement: 2·(subband, not low-pass) + (first refinement of this coefficient).
-const REFINE: usize = SIGN + 4 * 3;
+const OFFSPRING: usize = LIP + 4 * 4 * 3 * 6;
+const SET_A: usize = OFFSPRING + 2 * 4 * 3 * 6;
+const SET_B: usize = SET_A + 2 * 3 * 4 * 2;
+const SIGN: usize = SET_B + 2 * 3 * 3 * 3;
+const REFINE: usize = SIGN + 3 * 3 * 5 * 3;
 /// Number of contexts.
-pub const CONTEXTS: usize = REFINE + 4;
+pub const CONTEXTS: usize = REFINE + 3 * 3 * 3;
 
 /// Decisions go to a sink: the range coder or the raw-bit deflater.
 pub(crate) trait Sink {
@@ -131,6 +122,9 @@ pub(crate) struct Tree {
     band: Vec<u8>,
     /// Parent index of each coefficient, or `NONE`.
     parent: Vec<u32>,
+    /// Face neighbours inside the same band: bit `2a` the one at −1 along axis `a`, bit
+    /// `2a + 1` the one at +1.
+    nbr: Vec<u8>,
 }
 
 impl Tree {
@@ -172,7 +166,19 @@ impl Tree {
             nb,
             band: vec![nb as u8; n],
             parent: vec![NONE; n],
+            nbr: vec![0; n],
         };
+        let low = tree.low;
+        for b in tree.bands.clone().into_iter().chain(std::iter::once(low)) {
+            tree.for_each(b, |t, i, p| {
+                let mut m = 0u8;
+                for a in 0..3 {
+                    m |= ((p[a] > 0) as u8) << (2 * a);
+                    m |= ((p[a] + 1 < b.size[a]) as u8) << (2 * a + 1);
+                }
+                t.nbr[i] = m;
+            });
+        }
         for j in 0..nb {
             let b = tree.bands[j];
             let up = if j + 3 < nb {
@@ -271,27 +277,43 @@ impl Tree {
         }
         (lip, lis)
     }
-
-    #[inline]
-    fn level_above_finest(&self, i: usize) -> bool {
-        let b = self.band[i] as usize;
-        b >= 3 && b < self.nb
-    }
 }
 
-/// Per-coefficient coding state shared by encoder and decoder: 0 = not significant, else
-/// bit 7 = negative and bits 0..6 = (lowest known plane) + 1.
+/// Per-coefficient coding state shared by encoder and decoder.
 struct State {
+    /// 0 = not significant, else bit 7 = negative and bits 0..6 = (lowest known plane) + 1.
     known: Vec<u8>,
-    ctx: [Context; CONTEXTS],
+    /// (Plane at which the coefficient became significant) + 1; 0 = not significant.
+    sig: Vec<u8>,
+    /// Significant children, saturating at 255.
+    kids: Vec<u8>,
+    /// Sum of the signs (+1 positive, −1 negative) of the significant children, saturating.
+    kid_sign: Vec<i8>,
+    ctx: Vec<Context>,
     w: Vec<u8>,
+}
+
+/// What the face neighbours of a coefficient say.
+#[derive(Clone, Copy)]
+struct Near {
+    /// Significant neighbours.
+    count: usize,
+    /// Σ over significant neighbours of 1 (significant at the current plane) or 2 (earlier).
+    score: usize,
+    /// Σ of their signs, +1 positive, −1 negative.
+    sign: i32,
+    /// Significant neighbours that became significant before `than`.
+    older: usize,
 }
 
 impl State {
     fn new(n: usize, weights: &[u8]) -> State {
         State {
             known: vec![0; n],
-            ctx: [Context::INIT; CONTEXTS],
+            sig: vec![0; n],
+            kids: vec![0; n],
+            kid_sign: vec![0; n],
+            ctx: vec![Context::INIT; CONTEXTS],
             w: weights.to_vec(),
         }
     }
@@ -301,105 +323,146 @@ impl State {
         self.w[t.band[i] as usize]
     }
 
+    /// Coefficient `i` became significant at `plane` with sign `neg`.
     #[inline]
-    fn parent_sig(&self, t: &Tree, i: usize) -> bool {
+    fn mark(&mut self, t: &Tree, i: usize, neg: bool, plane: u8) {
+        self.known[i] = ((neg as u8) << 7) | (plane + 1);
+        self.sig[i] = plane + 1;
         let p = t.parent[i];
-        p != NONE && self.known[p as usize] != 0
+        if p != NONE {
+            let p = p as usize;
+            self.kids[p] = self.kids[p].saturating_add(1);
+            self.kid_sign[p] = self.kid_sign[p].saturating_add(if neg { -1 } else { 1 });
+        }
     }
 
+    /// Significance age of `i` at `plane`: 0 not significant, 1 significant at this plane,
+    /// 2 at the plane above, 3 earlier.
     #[inline]
-    fn lip_ctx(&self, t: &Tree, i: usize) -> usize {
-        let class = if t.band[i] as usize == t.nb {
+    fn age(&self, i: usize, plane: u8) -> usize {
+        let s = self.sig[i];
+        if s == 0 { 0 } else { (s - plane) as usize }.min(3)
+    }
+
+    /// Band class: 0 low-pass, 1 finest level (subbands 0..3), 2 coarser.
+    #[inline]
+    fn class3(t: &Tree, i: usize) -> usize {
+        let b = t.band[i] as usize;
+        if b == t.nb {
             0
-        } else if t.parent[i] == NONE {
+        } else if b < 3 {
             1
         } else {
-            2 + 2 * t.level_above_finest(i) as usize + self.parent_sig(t, i) as usize
+            2
+        }
+    }
+
+    /// The six face neighbours of `i` within its band; `than` is a significance plane + 1.
+    #[inline]
+    fn near(&self, t: &Tree, i: usize, plane: u8, than: u8) -> Near {
+        let mask = t.nbr[i];
+        let offs = [1, t.dims[0], t.dims[0] * t.dims[1]];
+        let mut r = Near {
+            count: 0,
+            score: 0,
+            sign: 0,
+            older: 0,
         };
-        LIP + 3 * class + self.neighbours(t, i)
-    }
-
-    #[inline]
-    fn offspring_ctx(&self, t: &Tree, c: usize, parent_sig: bool, sigs: usize) -> usize {
-        let class = 6 * t.level_above_finest(c) as usize + 3 * parent_sig as usize + sigs.min(2);
-        OFFSPRING + 3 * class + self.neighbours(t, c)
-    }
-
-    /// Significant face neighbours of `i` in its band (along x, y, z, either side; at a row
-    /// end the index neighbour stands in), 0, 1 or 2 for two or more.
-    #[inline]
-    fn neighbours(&self, t: &Tree, i: usize) -> usize {
-        let b = t.band[i];
-        let n = t.len();
-        let mut count = 0;
-        for off in [1, t.dims[0], t.dims[0] * t.dims[1]] {
-            if i >= off && t.band[i - off] == b && self.known[i - off] != 0 {
-                count += 1;
-            }
-            if i + off < n && t.band[i + off] == b && self.known[i + off] != 0 {
-                count += 1;
+        for (a, &off) in offs.iter().enumerate() {
+            for side in 0..2 {
+                if mask & (1 << (2 * a + side)) == 0 {
+                    continue;
+                }
+                let k = if side == 0 { i - off } else { i + off };
+                let s = self.sig[k];
+                if s == 0 {
+                    continue;
+                }
+                r.count += 1;
+                r.score += if s > plane + 1 { 2 } else { 1 };
+                r.sign += if self.known[k] & 0x80 != 0 { -1 } else { 1 };
+                r.older += (s > than) as usize;
             }
         }
-        count.min(2)
+        r
     }
 
     #[inline]
-    fn set_ctx(&self, t: &Tree, i: usize, type_b: bool) -> usize {
-        let j = t.band[i] as usize;
-        let (base, coarse) = if type_b {
-            (SET_B, j >= 9)
+    fn score6(score: usize) -> usize {
+        [0, 1, 2, 3, 3, 4, 4, 5, 5, 5, 5, 5, 5][score]
+    }
+
+    #[inline]
+    fn lip_ctx(&self, t: &Tree, i: usize, plane: u8) -> usize {
+        let b = t.band[i] as usize;
+        let p = t.parent[i];
+        let class = if b == t.nb {
+            0
+        } else if p == NONE {
+            1
+        } else if b < 3 {
+            2
         } else {
-            (SET_A, j >= 6)
+            3
         };
-        base + 2 * coarse as usize + (self.known[i] != 0) as usize
+        let ps = if p == NONE {
+            0
+        } else {
+            self.age(p as usize, plane)
+        };
+        let k = (self.kids[i] as usize).min(2);
+        let q = Self::score6(self.near(t, i, plane, 0).score);
+        LIP + ((class * 4 + ps) * 3 + k) * 6 + q
+    }
+
+    #[inline]
+    fn offspring_ctx(&self, t: &Tree, c: usize, root_age: usize, sigs: usize, plane: u8) -> usize {
+        let fine = (t.band[c] >= 3) as usize;
+        let q = Self::score6(self.near(t, c, plane, 0).score);
+        OFFSPRING + ((fine * 4 + root_age) * 3 + sigs.min(2)) * 6 + q
+    }
+
+    #[inline]
+    fn set_ctx(&self, t: &Tree, i: usize, type_b: bool, plane: u8) -> usize {
+        let coarse = (t.band[i] >= if type_b { 9 } else { 6 }) as usize;
+        let age = self.age(i, plane).min(2);
+        let nc = self.near(t, i, plane, 0).count;
+        if type_b {
+            let k = match self.kids[i] {
+                0 => 0,
+                1 | 2 => 1,
+                _ => 2,
+            };
+            SET_B + ((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k
+        } else {
+            let p = t.parent[i];
+            let pp = (p != NONE && self.sig[p as usize] != 0) as usize;
+            SET_A + ((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp
+        }
     }
 
     #[inline]
     fn sign_ctx(&self, t: &Tree, i: usize) -> usize {
         let p = t.parent[i];
-        let class = if t.band[i] as usize == t.nb {
+        let ps = if p == NONE || self.known[p as usize] == 0 {
             0
-        } else if p == NONE || self.known[p as usize] == 0 {
-            1
         } else {
-            2 + (self.known[p as usize] >> 7) as usize
+            1 + (self.known[p as usize] >> 7) as usize
         };
-        SIGN + 3 * class + self.neighbour_sign(t, i)
-    }
-
-    /// Majority sign of the significant face neighbours in the band: 0 none or tied, 1
-    /// positive, 2 negative.
-    #[inline]
-    fn neighbour_sign(&self, t: &Tree, i: usize) -> usize {
-        let b = t.band[i];
-        let n = t.len();
-        let mut sum = 0i32;
-        let mut vote = |k: usize| {
-            let s = self.known[k];
-            if t.band[k] == b && s != 0 {
-                sum += if s & 0x80 != 0 { -1 } else { 1 };
-            }
-        };
-        for off in [1, t.dims[0], t.dims[0] * t.dims[1]] {
-            if i >= off {
-                vote(i - off);
-            }
-            if i + off < n {
-                vote(i + off);
-            }
-        }
-        match sum {
+        let ns = (self.near(t, i, 0, 0).sign.clamp(-2, 2) + 2) as usize;
+        let ks = match self.kid_sign[i] {
             0 => 0,
             s if s > 0 => 1,
             _ => 2,
-        }
+        };
+        SIGN + ((Self::class3(t, i) * 3 + ps) * 5 + ns) * 3 + ks
     }
 
     #[inline]
-    fn refine_ctx(&self, t: &Tree, i: usize, n: u8) -> usize {
-        let sub = (t.band[i] as usize != t.nb) as usize;
-        let first = (self.known[i] & 0x7F) == n + 2;
-        REFINE + 2 * sub + first as usize
+    fn refine_ctx(&self, t: &Tree, i: usize, plane: u8) -> usize {
+        let age = (self.sig[i] - plane - 1).min(3) as usize - 1;
+        let o = self.near(t, i, plane, self.sig[i]).older.min(2);
+        REFINE + (Self::class3(t, i) * 3 + age) * 3 + o
     }
 }
 
@@ -485,13 +548,13 @@ pub(crate) fn encode<S: Sink>(
             let i = l.lip[r] as usize;
             if plane >= st.weight(t, i) {
                 let sig = (mag[i] >> nn) & 1 != 0;
-                let c = st.lip_ctx(t, i);
+                let c = st.lip_ctx(t, i, plane);
                 sink.put(sig, &mut st.ctx[c]);
                 if sig {
                     let neg = sign_of(i);
                     let c = st.sign_ctx(t, i);
                     sink.put(neg, &mut st.ctx[c]);
-                    st.known[i] = ((neg as u8) << 7) | (plane + 1);
+                    st.mark(t, i, neg, plane);
                     l.lsp.push(i as u32);
                     continue;
                 }
@@ -508,7 +571,7 @@ pub(crate) fn encode<S: Sink>(
             let i = (e & !TYPE_B) as usize;
             let type_b = e & TYPE_B != 0;
             let sig = if type_b { gdesc[i] } else { desc[i] } > plane;
-            let c = st.set_ctx(t, i, type_b);
+            let c = st.set_ctx(t, i, type_b, plane);
             sink.put(sig, &mut st.ctx[c]);
             if !sig {
                 l.next_lis.push(e);
@@ -519,20 +582,20 @@ pub(crate) fn encode<S: Sink>(
                 l.lis.extend_from_slice(&l.kids[..nk]);
                 continue;
             }
-            let psig = st.known[i] != 0;
+            let psig = st.age(i, plane);
             let mut sigs = 0;
             for &cc in &l.kids[..nk] {
                 let c = cc as usize;
                 if plane >= st.weight(t, c) {
                     let s = (mag[c] >> nn) & 1 != 0;
-                    let x = st.offspring_ctx(t, c, psig, sigs);
+                    let x = st.offspring_ctx(t, c, psig, sigs, plane);
                     sink.put(s, &mut st.ctx[x]);
                     if s {
                         sigs += 1;
                         let neg = sign_of(c);
                         let x = st.sign_ctx(t, c);
                         sink.put(neg, &mut st.ctx[x]);
-                        st.known[c] = ((neg as u8) << 7) | (plane + 1);
+                        st.mark(t, c, neg, plane);
                         l.lsp.push(cc);
                         continue;
                     }
@@ -603,7 +666,7 @@ impl<S: Source> Dec<'_, S> {
         if sig {
             let c = self.st.sign_ctx(self.t, i);
             let neg = self.src.get(&mut self.st.ctx[c])?;
-            self.st.known[i] = ((neg as u8) << 7) | (plane + 1);
+            self.st.mark(self.t, i, neg, plane);
             self.mag[i] = 1 << plane;
             self.l.lsp.push(i as u32);
         }
@@ -616,7 +679,7 @@ impl<S: Source> Dec<'_, S> {
         for r in 0..self.l.lip.len() {
             let i = self.l.lip[r] as usize;
             if plane >= self.st.weight(t, i) {
-                let c = self.st.lip_ctx(t, i);
+                let c = self.st.lip_ctx(t, i, plane);
                 if self.significance(i, c, plane)? {
                     continue;
                 }
@@ -631,7 +694,7 @@ impl<S: Source> Dec<'_, S> {
             r += 1;
             let i = (e & !TYPE_B) as usize;
             let type_b = e & TYPE_B != 0;
-            let c = self.st.set_ctx(t, i, type_b);
+            let c = self.st.set_ctx(t, i, type_b, plane);
             if !self.src.get(&mut self.st.ctx[c])? {
                 self.l.next_lis.push(e);
                 continue;
@@ -642,12 +705,12 @@ impl<S: Source> Dec<'_, S> {
                 self.l.lis.extend_from_slice(&kids[..nk]);
                 continue;
             }
-            let psig = self.st.known[i] != 0;
+            let psig = self.st.age(i, plane);
             let mut sigs = 0;
             for &cc in &kids[..nk] {
                 let c = cc as usize;
                 if plane >= self.st.weight(t, c) {
-                    let x = self.st.offspring_ctx(t, c, psig, sigs);
+                    let x = self.st.offspring_ctx(t, c, psig, sigs, plane);
                     if self.significance(c, x, plane)? {
                         sigs += 1;
                         continue;
@@ -802,6 +865,104 @@ mod tests {
             }
             assert!(seen.iter().all(|&s| s == 1), "{dims:?}");
             assert!(lis.iter().all(|&i| t.band[i as usize] >= 3));
+        }
+    }
+}
+
+/// Ideal cost per context on the real fixtures (run with `--ignored --nocapture`).
+#[cfg(test)]
+mod stats {
+    use super::*;
+    use std::collections::BTreeMap;
+
+    #[derive(Default)]
+    struct Stats {
+        by_addr: BTreeMap<usize, (u64, u64, f64)>,
+        len: usize,
+    }
+
+    impl Sink for &mut Stats {
+        fn put(&mut self, bit: bool, ctx: &mut Context) {
+            let p0 = ctx.p0() as f64 / 32768.0;
+            let cost = -(if bit { 1.0 - p0 } else { p0 }).log2();
+            let e = self
+                .by_addr
+                .entry(ctx as *mut Context as usize)
+                .or_default();
+            e.0 += 1;
+            e.1 += bit as u64;
+            e.2 += cost;
+            ctx.update(bit);
+        }
+        fn end_pass(&mut self) {}
+        fn written(&self) -> usize {
+            self.len
+        }
+        fn finish(self, _complete: bool) -> Vec<u8> {
+            Vec::new()
+        }
+    }
+
+    #[test]
+    #[ignore]
+    fn context_costs() {
+        for (path, dims, steps) in [
+            ("/work/fixtures/horse_208.i32", [100, 208, 175], 18),
+            ("/work/fixtures/footbones_128.i32", [128, 47, 53], 15),
+        ] {
+            let Ok(bytes) = std::fs::read(path) else {
+                continue;
+            };
+            let c: Vec<i32> = bytes
+                .chunks_exact(4)
+                .map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect();
+            let l = Layout::new(dims, steps).unwrap();
+            let t = Tree::new(&l).unwrap();
+            let w = vec![0u8; l.len() + 1];
+            let mut s = Stats::default();
+            encode(&t, &c, &w, &mut s, usize::MAX).unwrap();
+            let base = *s.by_addr.keys().next().unwrap();
+            let sz = std::mem::size_of::<Context>();
+            let total: f64 = s.by_addr.values().map(|v| v.2).sum();
+            println!("{path}: total {:.0} bytes", total / 8.0);
+            let names = [
+                (LIP, "lip"),
+                (OFFSPRING, "offspring"),
+                (SET_A, "set A"),
+                (SET_B, "set B"),
+                (SIGN, "sign"),
+                (REFINE, "refine"),
+                (CONTEXTS, ""),
+            ];
+            for k in 0..6 {
+                let (mut n, mut cost) = (0u64, 0.0);
+                for (a, v) in &s.by_addr {
+                    let x = (a - base) / sz;
+                    if x >= names[k].0 && x < names[k + 1].0 {
+                        n += v.0;
+                        cost += v.2;
+                    }
+                }
+                println!(
+                    "{:10} {n:8} decisions {:8.0} bytes {:.3} bits each",
+                    names[k].1,
+                    cost / 8.0,
+                    cost / n as f64
+                );
+            }
+            for (a, (n, ones, cost)) in &s.by_addr {
+                if *n < 5000 {
+                    continue;
+                }
+                println!(
+                    "ctx {:3}: {n:8} decisions, {:.3} ones, {:9.0} bytes ({:.3} bits each)",
+                    (a - base) / sz,
+                    *ones as f64 / *n as f64,
+                    cost / 8.0,
+                    cost / *n as f64
+                );
+            }
         }
     }
 }

@@ -448,3 +448,74 @@ fn speed_report() {
         );
     }
 }
+
+/// The real fixtures (thresholded coefficients of real meshes), if present.
+fn fixtures() -> Vec<(&'static str, Layout, Vec<i32>)> {
+    let list: [(&str, [usize; 3], usize); 3] = [
+        ("/work/fixtures/horse_208.i32", [100, 208, 175], 18),
+        ("/work/fixtures/fertility_libigl_128.i32", [128, 95, 52], 15),
+        ("/work/fixtures/footbones_128.i32", [128, 47, 53], 15),
+    ];
+    let mut out = Vec::new();
+    for (path, dims, steps) in list {
+        let Ok(bytes) = std::fs::read(path) else {
+            println!("{path}: missing, skipped");
+            continue;
+        };
+        let c: Vec<i32> = bytes
+            .chunks_exact(4)
+            .map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        assert_eq!(c.len(), dims[0] * dims[1] * dims[2], "{path}");
+        out.push((path, Layout::new(dims, steps).unwrap(), c));
+    }
+    out
+}
+
+/// Per pass: arithmetic vs raw+deflate bytes on the real fixtures (run with `--ignored
+/// --nocapture`).
+#[test]
+#[ignore]
+fn fixture_report() {
+    for (path, l, c) in fixtures() {
+        let t0 = std::time::Instant::now();
+        let a = encode(&c, &l, &opts(Entropy::Arithmetic)).unwrap();
+        let te = t0.elapsed().as_secs_f64();
+        let t1 = std::time::Instant::now();
+        let d = dec(&a, &l, a.payload.len(), &[], Entropy::Arithmetic);
+        let td = t1.elapsed().as_secs_f64();
+        assert_eq!(d.coeffs, c);
+        let z = encode(&c, &l, &opts(Entropy::RawDeflate)).unwrap();
+        let nz = c.iter().filter(|&&v| v != 0).count();
+        println!(
+            "{path}: {nz} nonzero of {}, top plane {}; encode {te:.3} s, decode {td:.3} s",
+            c.len(),
+            a.top_plane
+        );
+        println!("pass  plane kind  arith    raw      ratio");
+        let mut worst: f64 = 0.0;
+        for (k, (pa, pz)) in a.passes.iter().zip(&z.passes).enumerate() {
+            let r = pa.end as f64 / pz.end.max(1) as f64;
+            if pz.end > 0 {
+                worst = worst.max(r);
+            }
+            println!(
+                "{k:4}  {:5} {:4}  {:7}  {:7}  {r:.3}",
+                pa.plane,
+                if pa.kind == PassKind::Sorting {
+                    "S"
+                } else {
+                    "R"
+                },
+                pa.end,
+                pz.end
+            );
+        }
+        println!(
+            "total {} vs {}: {:.3}; worst pass ratio {worst:.3}",
+            a.payload.len(),
+            z.payload.len(),
+            a.payload.len() as f64 / z.payload.len() as f64
+        );
+    }
+}
