@@ -172,9 +172,9 @@ impl Tree {
         for b in tree.bands.clone().into_iter().chain(std::iter::once(low)) {
             tree.for_each(b, |t, i, p| {
                 let mut m = 0u8;
-                for a in 0..3 {
-                    m |= ((p[a] > 0) as u8) << (2 * a);
-                    m |= ((p[a] + 1 < b.size[a]) as u8) << (2 * a + 1);
+                for (a, (&q, &n)) in p.iter().zip(&b.size).enumerate() {
+                    m |= ((q > 0) as u8) << (2 * a);
+                    m |= ((q + 1 < n) as u8) << (2 * a + 1);
                 }
                 t.nbr[i] = m;
             });
