@@ -32,7 +32,7 @@ pub const PROB_BITS: u32 = 15;
 /// Probability one, `2^PROB_BITS`.
 pub const PROB_ONE: u32 = 1 << PROB_BITS;
 /// Largest adaptation shift (slowest, finest adaptation).
-pub const MAX_SHIFT: u32 = 6;
+pub const MAX_SHIFT: u32 = 7;
 const TOP: u32 = 1 << 24;
 
 /// One adaptive binary context: probability of a 0 and an observation counter.
@@ -50,6 +50,7 @@ impl Context {
     };
 
     /// Probability of a 0 bit, scaled by [`PROB_ONE`].
+    #[inline]
     pub fn p0(&self) -> u32 {
         self.p as u32
     }
@@ -103,7 +104,7 @@ impl Encoder {
     #[inline]
     pub fn encode(&mut self, bit: bool, ctx: &mut Context) {
         self.started = true;
-        let bound = (self.range >> PROB_BITS) * ctx.p as u32;
+        let bound = (self.range >> PROB_BITS) * ctx.p0();
         if bit {
             self.low += bound as u64;
             self.range -= bound;
@@ -241,7 +242,7 @@ impl<'a> Decoder<'a> {
                 self.code = (self.code << 8) | self.next_byte();
             }
         }
-        let bound = (self.range >> PROB_BITS) * ctx.p as u32;
+        let bound = (self.range >> PROB_BITS) * ctx.p0();
         let unknown = (1u64 << (8 * self.missing)) - 1;
         let bit = if self.code as u64 + unknown < bound as u64 {
             false

@@ -55,7 +55,7 @@ const SET_B: usize = SET_A + 2 * 3 * 4 * 2;
 const SIGN: usize = SET_B + 2 * 3 * 3 * 3;
 const REFINE: usize = SIGN + 3 * 3 * 5 * 3;
 /// Number of contexts.
-pub const CONTEXTS: usize = REFINE + 3 * 3 * 3;
+pub const CONTEXTS: usize = REFINE + 3 * 3 * 3 * 3;
 
 /// Decisions go to a sink: the range coder or the raw-bit deflater.
 pub(crate) trait Sink {
@@ -389,7 +389,7 @@ impl State {
 
     #[inline]
     fn score6(score: usize) -> usize {
-        [0, 1, 2, 3, 3, 4, 4, 5, 5, 5, 5, 5, 5][score]
+        [0, 1, 2, 3, 3, 4, 4, 5, 5, 5, 5, 5, 5, 5, 5, 5, 5][score]
     }
 
     #[inline]
@@ -459,10 +459,34 @@ impl State {
     }
 
     #[inline]
-    fn refine_ctx(&self, t: &Tree, i: usize, plane: u8) -> usize {
+    fn refine_ctx(&self, t: &Tree, i: usize, plane: u8, mag: &[u32]) -> usize {
         let age = (self.sig[i] - plane - 1).min(3) as usize - 1;
-        let o = self.near(t, i, plane, self.sig[i]).older.min(2);
-        REFINE + (Self::class3(t, i) * 3 + age) * 3 + o
+        // The bit decides |c| ≥ cut; compare the known lower bounds of the neighbours.
+        let low = |k: usize| {
+            let lp = (self.known[k] & 0x7F) as u32 - 1;
+            mag[k] >> lp << lp
+        };
+        let cut = low(i) | (1 << plane);
+        let (mut above, mut below) = (0, 0);
+        let mask = t.nbr[i];
+        let offs = [1, t.dims[0], t.dims[0] * t.dims[1]];
+        for (a, &off) in offs.iter().enumerate() {
+            for side in 0..2 {
+                if mask & (1 << (2 * a + side)) == 0 {
+                    continue;
+                }
+                let k = if side == 0 { i - off } else { i + off };
+                if self.known[k] == 0 {
+                    continue;
+                }
+                if low(k) >= cut {
+                    above += 1;
+                } else {
+                    below += 1;
+                }
+            }
+        }
+        REFINE + ((Self::class3(t, i) * 3 + age) * 3 + above.min(2)) * 3 + below.min(2)
     }
 }
 
@@ -624,7 +648,7 @@ pub(crate) fn encode<S: Sink>(
                 continue;
             }
             let bit = (mag[i] >> nn) & 1 != 0;
-            let c = st.refine_ctx(t, i, plane);
+            let c = st.refine_ctx(t, i, plane, &mag);
             sink.put(bit, &mut st.ctx[c]);
             st.known[i] = (st.known[i] & 0x80) | (plane + 1);
         }
@@ -734,7 +758,7 @@ impl<S: Source> Dec<'_, S> {
             if plane < self.st.weight(t, i) {
                 continue;
             }
-            let c = self.st.refine_ctx(t, i, plane);
+            let c = self.st.refine_ctx(t, i, plane, &self.mag);
             if self.src.get(&mut self.st.ctx[c])? {
                 self.mag[i] |= 1 << plane;
             }
