@@ -51,8 +51,8 @@ const TYPE_B: u32 = 1 << 31;
 const LIP: usize = 0;
 const OFFSPRING: usize = LIP + 4 * 4 * 3 * 6;
 const SET_A: usize = OFFSPRING + 2 * 4 * 3 * 6;
-const SET_B: usize = SET_A + 2 * 3 * 4 * 2;
-const SIGN: usize = SET_B + 2 * 3 * 3 * 3;
+const SET_B: usize = SET_A + 2 * 3 * 4 * 2 * 3;
+const SIGN: usize = SET_B + 2 * 3 * 3 * 3 * 3;
 const REFINE: usize = SIGN + 3 * 3 * 5 * 3;
 /// Number of contexts.
 pub const CONTEXTS: usize = REFINE + 3 * 3 * 3 * 3;
@@ -289,6 +289,8 @@ struct State {
     kids: Vec<u8>,
     /// Sum of the signs (+1 positive, −1 negative) of the significant children, saturating.
     kid_sign: Vec<i8>,
+    /// 1 once the coefficient's type-A set was found significant.
+    split: Vec<u8>,
     ctx: Vec<Context>,
     w: Vec<u8>,
 }
@@ -313,6 +315,7 @@ impl State {
             sig: vec![0; n],
             kids: vec![0; n],
             kid_sign: vec![0; n],
+            split: vec![0; n],
             ctx: vec![Context::INIT; CONTEXTS],
             w: weights.to_vec(),
         }
@@ -422,6 +425,24 @@ impl State {
         OFFSPRING + ((fine * 4 + root_age) * 3 + sigs.min(2)) * 6 + q
     }
 
+    /// Face neighbours of `i` in its band whose set of kind `bit` (1 type A, 2 type B) was
+    /// found significant.
+    #[inline]
+    fn near_split(&self, t: &Tree, i: usize, bit: u8) -> usize {
+        let mut ns = 0;
+        let mask = t.nbr[i];
+        let offs = [1, t.dims[0], t.dims[0] * t.dims[1]];
+        for (a, &off) in offs.iter().enumerate() {
+            if mask & (1 << (2 * a)) != 0 {
+                ns += (self.split[i - off] & bit != 0) as usize;
+            }
+            if mask & (2 << (2 * a)) != 0 {
+                ns += (self.split[i + off] & bit != 0) as usize;
+            }
+        }
+        ns
+    }
+
     #[inline]
     fn set_ctx(&self, t: &Tree, i: usize, type_b: bool, plane: u8) -> usize {
         let coarse = (t.band[i] >= if type_b { 9 } else { 6 }) as usize;
@@ -433,11 +454,13 @@ impl State {
                 1 | 2 => 1,
                 _ => 2,
             };
-            SET_B + ((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k
+            let ns = self.near_split(t, i, 2);
+            SET_B + (((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k) * 3 + ns.min(2)
         } else {
             let p = t.parent[i];
             let pp = (p != NONE && self.sig[p as usize] != 0) as usize;
-            SET_A + ((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp
+            let ns = self.near_split(t, i, 1);
+            SET_A + (((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp) * 3 + ns.min(2)
         }
     }
 
@@ -603,9 +626,11 @@ pub(crate) fn encode<S: Sink>(
             }
             let nk = t.children(i, &mut l.kids);
             if type_b {
+                st.split[i] |= 2;
                 l.lis.extend_from_slice(&l.kids[..nk]);
                 continue;
             }
+            st.split[i] |= 1;
             let psig = st.age(i, plane);
             let mut sigs = 0;
             for &cc in &l.kids[..nk] {
@@ -726,9 +751,11 @@ impl<S: Source> Dec<'_, S> {
             let mut kids = [0u32; 27];
             let nk = t.children(i, &mut kids);
             if type_b {
+                self.st.split[i] |= 2;
                 self.l.lis.extend_from_slice(&kids[..nk]);
                 continue;
             }
+            self.st.split[i] |= 1;
             let psig = self.st.age(i, plane);
             let mut sigs = 0;
             for &cc in &kids[..nk] {
