@@ -50,7 +50,7 @@ const TYPE_B: u32 = 1 << 31;
 // Context indices (every context starts at `Context::INIT`).
 const LIP: usize = 0;
 const OFFSPRING: usize = LIP + 4 * 4 * 3 * 6;
-const SET_A: usize = OFFSPRING + 2 * 4 * 3 * 6;
+const SET_A: usize = OFFSPRING + 2 * 4 * 4 * 6;
 const SET_B: usize = SET_A + 2 * 3 * 4 * 2 * 3;
 const SIGN: usize = SET_B + 2 * 3 * 3 * 3 * 3;
 const REFINE: usize = SIGN + 3 * 3 * 5 * 3;
@@ -422,7 +422,7 @@ impl State {
     fn offspring_ctx(&self, t: &Tree, c: usize, root_age: usize, sigs: usize, plane: u8) -> usize {
         let fine = (t.band[c] >= 3) as usize;
         let q = Self::score6(self.near(t, c, plane, 0).score);
-        OFFSPRING + ((fine * 4 + root_age) * 3 + sigs.min(2)) * 6 + q
+        OFFSPRING + ((fine * 4 + root_age) * 4 + sigs) * 6 + q
     }
 
     /// Face neighbours of `i` in its band whose set of kind `bit` (1 type A, 2 type B) was
@@ -633,11 +633,21 @@ pub(crate) fn encode<S: Sink>(
             st.split[i] |= 1;
             let psig = st.age(i, plane);
             let mut sigs = 0;
-            for &cc in &l.kids[..nk] {
+            for (ki, &cc) in l.kids[..nk].iter().enumerate() {
                 let c = cc as usize;
                 if plane >= st.weight(t, c) {
                     let s = (mag[c] >> nn) & 1 != 0;
-                    let x = st.offspring_ctx(t, c, psig, sigs, plane);
+                    let x = st.offspring_ctx(
+                        t,
+                        c,
+                        psig,
+                        if sigs == 0 && ki + 1 == nk {
+                            3
+                        } else {
+                            sigs.min(2)
+                        },
+                        plane,
+                    );
                     sink.put(s, &mut st.ctx[x]);
                     if s {
                         sigs += 1;
@@ -758,10 +768,20 @@ impl<S: Source> Dec<'_, S> {
             self.st.split[i] |= 1;
             let psig = self.st.age(i, plane);
             let mut sigs = 0;
-            for &cc in &kids[..nk] {
+            for (ki, &cc) in kids[..nk].iter().enumerate() {
                 let c = cc as usize;
                 if plane >= self.st.weight(t, c) {
-                    let x = self.st.offspring_ctx(t, c, psig, sigs, plane);
+                    let x = self.st.offspring_ctx(
+                        t,
+                        c,
+                        psig,
+                        if sigs == 0 && ki + 1 == nk {
+                            3
+                        } else {
+                            sigs.min(2)
+                        },
+                        plane,
+                    );
                     if self.significance(c, x, plane)? {
                         sigs += 1;
                         continue;
