@@ -519,3 +519,65 @@ fn fixture_report() {
         );
     }
 }
+
+/// A real pipeline field: the exact distance volume of a torus (paper IV), quantised to
+/// h/64, lifted and thresholded by the support sphere (paper V).
+fn torus_field(dims: [usize; 3], steps: usize) -> (Layout, Vec<i32>) {
+    use crate::volume::{Grid, Volume};
+    let h = 1.0 / 40.0;
+    let grid = Grid {
+        origin: [0.0; 3],
+        h,
+        dims,
+    };
+    let mut dist = Volume::filled(grid, 0f32);
+    let c = dims.map(|n| (n as f64 - 1.0) * h / 2.0);
+    let (big, small) = (0.55, 0.22);
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                let p = [
+                    x as f64 * h - c[0],
+                    y as f64 * h - c[1],
+                    z as f64 * h - c[2],
+                ];
+                let ring = (p[0] * p[0] + p[1] * p[1]).sqrt() - big;
+                let d = (ring * ring + p[2] * p[2]).sqrt() - small;
+                dist.data[x + dims[0] * (y + dims[1] * z)] = d as f32;
+            }
+        }
+    }
+    let layout = Layout::new(dims, steps).unwrap();
+    let mut coeffs = crate::wavelet::quantize::quantize(&dist.data, h / 64.0);
+    crate::wavelet::lifting::forward(&mut coeffs, &layout);
+    crate::threshold::threshold(
+        &mut coeffs,
+        &layout,
+        &dist,
+        crate::threshold::ThresholdMode::Sphere,
+    );
+    (layout, coeffs)
+}
+
+#[test]
+fn arithmetic_beats_raw_deflate_at_every_pass_on_a_real_field() {
+    let (l, c) = torus_field([64, 64, 28], 9);
+    assert!(c.iter().filter(|&&v| v != 0).count() > 5000);
+    let a = encode(&c, &l, &opts(Entropy::Arithmetic)).unwrap();
+    let z = encode(&c, &l, &opts(Entropy::RawDeflate)).unwrap();
+    assert_eq!(a.passes.len(), z.passes.len());
+    let mut worst: f64 = 0.0;
+    for (pa, pz) in a.passes.iter().zip(&z.passes) {
+        if pz.end >= 200 {
+            worst = worst.max(pa.end as f64 / pz.end as f64);
+        }
+    }
+    println!(
+        "torus: {} vs {} bytes, worst pass ratio {worst:.3}",
+        a.payload.len(),
+        z.payload.len()
+    );
+    assert!(worst < 0.75, "worst pass ratio {worst:.3}");
+    let d = dec(&a, &l, a.payload.len(), &[], Entropy::Arithmetic);
+    assert_eq!(d.coeffs, c);
+}
