@@ -6,7 +6,7 @@
 //! * Probabilities: a [`Context`] holds `p`, the probability of a 0 bit scaled by
 //!   2^[`PROB_BITS`] (= 32768), always in `[1, 32767]`, and a counter `n` (saturating at 255).
 //!   Every context starts at `p = 16384` (one half), `n = 0`. After coding bit `b` with shift
-//!   `s = min(1 + floor(log2(n + 1)), MAX_SHIFT)` (so 1, 2, 2, 3, 3, 3, 3, 4, …, 6):
+//!   `s = min(1 + floor(log2(n + 1)), MAX_SHIFT)` (so 1, 2, 2, 3, 3, 3, 3, 4, …, 7):
 //!   `b = 0`: `p += (32768 − p) >> s`; `b = 1`: `p −= p >> s`; then `n += 1` (saturating).
 //! * Encoder state: `low` (33 bits, carry in bit 32), `range` (32 bits), initially `low = 0`,
 //!   `range = 0xFFFF_FFFF`. Coding `b`: `bound = (range >> 15) · p`; `b = 0`: `range = bound`;

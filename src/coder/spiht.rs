@@ -23,20 +23,9 @@
 //! known down to plane `k` (bits `≥ k`, value `m`) is `±((m >> w) + 2^(k − w − 1))` if
 //! `k > w`, else exactly `±(m >> w)` (clamped to `i32`).
 //!
-//! Contexts (78, all starting at [`Context::INIT`], `p = 1/2`, carried over between passes).
-//! "Finest" = subbands 0..3; "parent significant" = parent known significant when coded;
-//! `nb` = significant face neighbours in the same band (x, y, z, both sides; at a row end the
-//! index neighbour stands in), capped at 2; `ns` = majority sign of those: 0 none or tied,
-//! 1 positive, 2 negative.
-//!
-//! | index | decision | context |
-//! |---|---|---|
-//! | 0..18 | LIP significance | 3·class + nb; class 0 low-pass, 1 coarsest subbands, 2 + 2·(not finest) + parent significant |
-//! | 18..54 | child of a significant type-A set | 3·(6·(child not finest) + 3·(parent significant) + min(siblings significant so far, 2)) + nb |
-//! | 54..58 | type-A set | 2·(set root in subband ≥ 6) + root significant |
-//! | 58..62 | type-B set | 2·(set root in subband ≥ 9) + root significant |
-//! | 62..74 | sign (1 = negative) | 3·class + ns; class 0 low-pass, 1 parent not significant, 2 parent positive, 3 parent negative |
-//! | 74..78 | refinement | 2·(not low-pass) + (first refinement: significant at the plane above) |
+//! Contexts: every decision has one, chosen from the state both sides share (significance
+//! planes and signs of face neighbours, parent and children; which neighbouring sets were
+//! found significant); the exact rules are spec/SDV.md §13.5.
 
 use super::range::{Context, Decoder, Encoder};
 use super::{pass_count, Encoded, Pass, PassKind};
@@ -304,8 +293,6 @@ struct Near {
     score: usize,
     /// Σ of their signs, +1 positive, −1 negative.
     sign: i32,
-    /// Significant neighbours that became significant before `than`.
-    older: usize,
 }
 
 impl State {
@@ -360,16 +347,15 @@ impl State {
         }
     }
 
-    /// The six face neighbours of `i` within its band; `than` is a significance plane + 1.
+    /// The significant ones of the six face neighbours of `i` within its band.
     #[inline]
-    fn near(&self, t: &Tree, i: usize, plane: u8, than: u8) -> Near {
+    fn near(&self, t: &Tree, i: usize, plane: u8) -> Near {
         let mask = t.nbr[i];
         let offs = [1, t.dims[0], t.dims[0] * t.dims[1]];
         let mut r = Near {
             count: 0,
             score: 0,
             sign: 0,
-            older: 0,
         };
         for (a, &off) in offs.iter().enumerate() {
             for side in 0..2 {
@@ -384,7 +370,6 @@ impl State {
                 r.count += 1;
                 r.score += if s > plane + 1 { 2 } else { 1 };
                 r.sign += if self.known[k] & 0x80 != 0 { -1 } else { 1 };
-                r.older += (s > than) as usize;
             }
         }
         r
@@ -414,14 +399,14 @@ impl State {
             self.age(p as usize, plane)
         };
         let k = (self.kids[i] as usize).min(2);
-        let q = Self::score6(self.near(t, i, plane, 0).score);
+        let q = Self::score6(self.near(t, i, plane).score);
         LIP + ((class * 4 + ps) * 3 + k) * 6 + q
     }
 
     #[inline]
     fn offspring_ctx(&self, t: &Tree, c: usize, root_age: usize, sigs: usize, plane: u8) -> usize {
         let fine = (t.band[c] >= 3) as usize;
-        let q = Self::score6(self.near(t, c, plane, 0).score);
+        let q = Self::score6(self.near(t, c, plane).score);
         OFFSPRING + ((fine * 4 + root_age) * 4 + sigs) * 6 + q
     }
 
@@ -447,7 +432,7 @@ impl State {
     fn set_ctx(&self, t: &Tree, i: usize, type_b: bool, plane: u8) -> usize {
         let coarse = (t.band[i] >= if type_b { 9 } else { 6 }) as usize;
         let age = self.age(i, plane).min(2);
-        let nc = self.near(t, i, plane, 0).count;
+        let nc = self.near(t, i, plane).count;
         if type_b {
             let k = match self.kids[i] {
                 0 => 0,
@@ -472,7 +457,7 @@ impl State {
         } else {
             1 + (self.known[p as usize] >> 7) as usize
         };
-        let ns = (self.near(t, i, 0, 0).sign.clamp(-2, 2) + 2) as usize;
+        let ns = (self.near(t, i, 0).sign.clamp(-2, 2) + 2) as usize;
         let ks = match self.kid_sign[i] {
             0 => 0,
             s if s > 0 => 1,
