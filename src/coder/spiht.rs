@@ -40,10 +40,10 @@ const TYPE_B: u32 = 1 << 31;
 const LIP: usize = 0;
 const OFFSPRING: usize = LIP + 4 * 4 * 3 * 6;
 const SET_A: usize = OFFSPRING + 2 * 4 * 4 * 6;
-const SET_B: usize = SET_A + 2 * 3 * 4 * 2 * 3;
-const SIGN: usize = SET_B + 2 * 3 * 3 * 3 * 3;
+const SET_B: usize = SET_A + 2 * 3 * 4 * 2 * 5;
+const SIGN: usize = SET_B + 2 * 3 * 3 * 3 * 5;
 const REFINE: usize = SIGN + 3 * 3 * 5 * 3;
-/// Number of contexts.
+/// Number of contexts (spec/SDV.md §13.6).
 pub const CONTEXTS: usize = REFINE + 3 * 3 * 3 * 3;
 
 /// Decisions go to a sink: the range coder or the raw-bit deflater.
@@ -440,12 +440,12 @@ impl State {
                 _ => 2,
             };
             let ns = self.near_split(t, i, 2);
-            SET_B + (((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k) * 3 + ns.min(2)
+            SET_B + (((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k) * 5 + ns.min(4)
         } else {
             let p = t.parent[i];
             let pp = (p != NONE && self.sig[p as usize] != 0) as usize;
             let ns = self.near_split(t, i, 1);
-            SET_A + (((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp) * 3 + ns.min(2)
+            SET_A + (((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp) * 5 + ns.min(4)
         }
     }
 
@@ -868,6 +868,22 @@ pub(crate) fn decode<S: Source>(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn context_table_matches_the_spec() {
+        // spec/SDV.md §13.6: the first index of each family, and the total.
+        assert_eq!(
+            [
+                super::OFFSPRING,
+                super::SET_A,
+                super::SET_B,
+                super::SIGN,
+                super::REFINE
+            ],
+            [288, 480, 720, 990, 1125]
+        );
+        assert_eq!(super::CONTEXTS, 1206);
+    }
+
     use super::*;
 
     #[test]
