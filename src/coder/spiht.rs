@@ -42,7 +42,7 @@ const OFFSPRING: usize = LIP + 4 * 4 * 3 * 6;
 const SET_A: usize = OFFSPRING + 2 * 4 * 4 * 6;
 const SET_B: usize = SET_A + 2 * 3 * 4 * 2 * 5;
 const SIGN: usize = SET_B + 2 * 3 * 3 * 3 * 5;
-const REFINE: usize = SIGN + 3 * 3 * 5 * 3;
+const REFINE: usize = SIGN + 3 * 3 * 9 * 3;
 /// Number of contexts (spec/SDV.md §13.6).
 pub const CONTEXTS: usize = REFINE + 3 * 3 * 3 * 3;
 
@@ -457,13 +457,16 @@ impl State {
         } else {
             1 + (self.known[p as usize] >> 7) as usize
         };
-        let ns = (self.near(t, i, 0).sign.clamp(-2, 2) + 2) as usize;
+        let nr = self.near(t, i, 0);
+        let neg = (nr.count as i32 - nr.sign) / 2;
+        let pos = nr.count as i32 - neg;
+        let ns = (pos.min(2) * 3 + neg.min(2)) as usize;
         let ks = match self.kid_sign[i] {
             0 => 0,
             s if s > 0 => 1,
             _ => 2,
         };
-        SIGN + ((Self::class3(t, i) * 3 + ps) * 5 + ns) * 3 + ks
+        SIGN + ((Self::class3(t, i) * 3 + ps) * 9 + ns) * 3 + ks
     }
 
     #[inline]
@@ -879,9 +882,9 @@ mod tests {
                 super::SIGN,
                 super::REFINE
             ],
-            [288, 480, 720, 990, 1125]
+            [288, 480, 720, 990, 1233]
         );
-        assert_eq!(super::CONTEXTS, 1206);
+        assert_eq!(super::CONTEXTS, 1314);
     }
 
     use super::*;
