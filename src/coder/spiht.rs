@@ -1000,7 +1000,15 @@ mod stats {
             let base = *s.by_addr.keys().next().unwrap();
             let sz = std::mem::size_of::<Context>();
             let total: f64 = s.by_addr.values().map(|v| v.2).sum();
-            println!("{path}: total {:.0} bytes", total / 8.0);
+            let real = encode(&t, &c, &w, Encoder::new(), usize::MAX).unwrap();
+            println!(
+                "{path}: ideal {:.0} bytes, range coder {} bytes",
+                total / 8.0,
+                real.payload.len()
+            );
+            // The range coder comes within 0.5 % (plus segment flushes) of the ideal cost.
+            let bound = total / 8.0 * 1.005 + 4.0 * real.passes.len() as f64;
+            assert!((real.payload.len() as f64) < bound);
             let names = [
                 (LIP, "lip"),
                 (OFFSPRING, "offspring"),
