@@ -6,7 +6,7 @@
 //! * Probabilities: a [`Context`] holds `p`, the probability of a 0 bit scaled by
 //!   2^[`PROB_BITS`] (= 32768), always in `[1, 32767]`, and a counter `n` (saturating at 255).
 //!   Every context starts at `p = 16384` (one half), `n = 0`. After coding bit `b` with shift
-//!   `s = min(1 + floor(log2(n + 1)), MAX_SHIFT)` (so 1, 2, 2, 3, 3, 3, 3, 4, …, 6):
+//!   `s = min(1 + floor(log2(n + 1)), MAX_SHIFT)` (so 1, 2, 2, 3, 3, 3, 3, 4, …, 7):
 //!   `b = 0`: `p += (32768 − p) >> s`; `b = 1`: `p −= p >> s`; then `n += 1` (saturating).
 //! * Encoder state: `low` (33 bits, carry in bit 32), `range` (32 bits), initially `low = 0`,
 //!   `range = 0xFFFF_FFFF`. Coding `b`: `bound = (range >> 15) · p`; `b = 0`: `range = bound`;
@@ -32,7 +32,7 @@ pub const PROB_BITS: u32 = 15;
 /// Probability one, `2^PROB_BITS`.
 pub const PROB_ONE: u32 = 1 << PROB_BITS;
 /// Largest adaptation shift (slowest, finest adaptation).
-pub const MAX_SHIFT: u32 = 6;
+pub const MAX_SHIFT: u32 = 7;
 const TOP: u32 = 1 << 24;
 
 /// One adaptive binary context: probability of a 0 and an observation counter.
@@ -50,12 +50,13 @@ impl Context {
     };
 
     /// Probability of a 0 bit, scaled by [`PROB_ONE`].
+    #[inline]
     pub fn p0(&self) -> u32 {
         self.p as u32
     }
 
     #[inline]
-    fn update(&mut self, bit: bool) {
+    pub(crate) fn update(&mut self, bit: bool) {
         let s = (1 + (self.n as u32 + 1).ilog2()).min(MAX_SHIFT);
         let p = self.p as u32;
         self.p = if bit {
@@ -103,7 +104,7 @@ impl Encoder {
     #[inline]
     pub fn encode(&mut self, bit: bool, ctx: &mut Context) {
         self.started = true;
-        let bound = (self.range >> PROB_BITS) * ctx.p as u32;
+        let bound = (self.range >> PROB_BITS) * ctx.p0();
         if bit {
             self.low += bound as u64;
             self.range -= bound;
@@ -241,7 +242,7 @@ impl<'a> Decoder<'a> {
                 self.code = (self.code << 8) | self.next_byte();
             }
         }
-        let bound = (self.range >> PROB_BITS) * ctx.p as u32;
+        let bound = (self.range >> PROB_BITS) * ctx.p0();
         let unknown = (1u64 << (8 * self.missing)) - 1;
         let bit = if self.code as u64 + unknown < bound as u64 {
             false

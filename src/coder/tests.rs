@@ -448,3 +448,136 @@ fn speed_report() {
         );
     }
 }
+
+/// The real fixtures (thresholded coefficients of real meshes), if present.
+fn fixtures() -> Vec<(&'static str, Layout, Vec<i32>)> {
+    let list: [(&str, [usize; 3], usize); 3] = [
+        ("/work/fixtures/horse_208.i32", [100, 208, 175], 18),
+        ("/work/fixtures/fertility_libigl_128.i32", [128, 95, 52], 15),
+        ("/work/fixtures/footbones_128.i32", [128, 47, 53], 15),
+    ];
+    let mut out = Vec::new();
+    for (path, dims, steps) in list {
+        let Ok(bytes) = std::fs::read(path) else {
+            println!("{path}: missing, skipped");
+            continue;
+        };
+        let c: Vec<i32> = bytes
+            .chunks_exact(4)
+            .map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        assert_eq!(c.len(), dims[0] * dims[1] * dims[2], "{path}");
+        out.push((path, Layout::new(dims, steps).unwrap(), c));
+    }
+    out
+}
+
+/// Per pass: arithmetic vs raw+deflate bytes on the real fixtures (run with `--ignored
+/// --nocapture`).
+#[test]
+#[ignore]
+fn fixture_report() {
+    for (path, l, c) in fixtures() {
+        let t0 = std::time::Instant::now();
+        let a = encode(&c, &l, &opts(Entropy::Arithmetic)).unwrap();
+        let te = t0.elapsed().as_secs_f64();
+        let t1 = std::time::Instant::now();
+        let d = dec(&a, &l, a.payload.len(), &[], Entropy::Arithmetic);
+        let td = t1.elapsed().as_secs_f64();
+        assert_eq!(d.coeffs, c);
+        let z = encode(&c, &l, &opts(Entropy::RawDeflate)).unwrap();
+        let nz = c.iter().filter(|&&v| v != 0).count();
+        println!(
+            "{path}: {nz} nonzero of {}, top plane {}; encode {te:.3} s, decode {td:.3} s",
+            c.len(),
+            a.top_plane
+        );
+        println!("pass  plane kind  arith    raw      ratio");
+        let mut worst: f64 = 0.0;
+        for (k, (pa, pz)) in a.passes.iter().zip(&z.passes).enumerate() {
+            let r = pa.end as f64 / pz.end.max(1) as f64;
+            if pz.end > 0 {
+                worst = worst.max(r);
+            }
+            println!(
+                "{k:4}  {:5} {:4}  {:7}  {:7}  {r:.3}",
+                pa.plane,
+                if pa.kind == PassKind::Sorting {
+                    "S"
+                } else {
+                    "R"
+                },
+                pa.end,
+                pz.end
+            );
+        }
+        println!(
+            "total {} vs {}: {:.3}; worst pass ratio {worst:.3}",
+            a.payload.len(),
+            z.payload.len(),
+            a.payload.len() as f64 / z.payload.len() as f64
+        );
+    }
+}
+
+/// A real pipeline field: the exact distance volume of a torus (paper IV), quantised to
+/// h/64, lifted and thresholded by the support sphere (paper V).
+fn torus_field(dims: [usize; 3], steps: usize) -> (Layout, Vec<i32>) {
+    use crate::volume::{Grid, Volume};
+    let h = 1.0 / 40.0;
+    let grid = Grid {
+        origin: [0.0; 3],
+        h,
+        dims,
+    };
+    let mut dist = Volume::filled(grid, 0f32);
+    let c = dims.map(|n| (n as f64 - 1.0) * h / 2.0);
+    let (big, small) = (0.55, 0.22);
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                let p = [
+                    x as f64 * h - c[0],
+                    y as f64 * h - c[1],
+                    z as f64 * h - c[2],
+                ];
+                let ring = (p[0] * p[0] + p[1] * p[1]).sqrt() - big;
+                let d = (ring * ring + p[2] * p[2]).sqrt() - small;
+                dist.data[x + dims[0] * (y + dims[1] * z)] = d as f32;
+            }
+        }
+    }
+    let layout = Layout::new(dims, steps).unwrap();
+    let mut coeffs = crate::wavelet::quantize::quantize(&dist.data, h / 64.0);
+    crate::wavelet::lifting::forward(&mut coeffs, &layout);
+    crate::threshold::threshold(
+        &mut coeffs,
+        &layout,
+        &dist,
+        crate::threshold::ThresholdMode::Sphere,
+    );
+    (layout, coeffs)
+}
+
+#[test]
+fn arithmetic_beats_raw_deflate_at_every_pass_on_a_real_field() {
+    let (l, c) = torus_field([64, 64, 28], 9);
+    assert!(c.iter().filter(|&&v| v != 0).count() > 5000);
+    let a = encode(&c, &l, &opts(Entropy::Arithmetic)).unwrap();
+    let z = encode(&c, &l, &opts(Entropy::RawDeflate)).unwrap();
+    assert_eq!(a.passes.len(), z.passes.len());
+    let mut worst: f64 = 0.0;
+    for (pa, pz) in a.passes.iter().zip(&z.passes) {
+        if pz.end >= 200 {
+            worst = worst.max(pa.end as f64 / pz.end as f64);
+        }
+    }
+    println!(
+        "torus: {} vs {} bytes, worst pass ratio {worst:.3}",
+        a.payload.len(),
+        z.payload.len()
+    );
+    assert!(worst < 0.75, "worst pass ratio {worst:.3}");
+    let d = dec(&a, &l, a.payload.len(), &[], Entropy::Arithmetic);
+    assert_eq!(d.coeffs, c);
+}
