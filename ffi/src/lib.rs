@@ -14,6 +14,7 @@ use std::cell::RefCell;
 use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU32, Ordering};
 
 /// The ABI version of this header: `(major << 8) | minor`. Pass it to every constructor; the
 /// library refuses a caller whose major differs from its own or whose minor is newer.
@@ -236,6 +237,36 @@ fn guard_value<T>(name: &str, fallback: T, f: impl FnOnce() -> R<T>) -> T {
     run(name, f).unwrap_or(fallback)
 }
 
+/// Worker threads per call; 0 and 1 mean the calling thread alone.
+static THREADS: AtomicU32 = AtomicU32::new(1);
+
+/// Runs `f` on the calling thread alone (the default), or on a pool of `THREADS` worker threads
+/// that are joined before this returns, so no libsdv thread outlives a call. When no pool can
+/// be started it runs `f` on the calling thread without one.
+fn parallel<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    let threads = THREADS.load(Ordering::Relaxed).max(1) as usize;
+    let mut f = Some(f);
+    let slot = &mut f;
+    let pooled = if threads == 1 {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .use_current_thread()
+            .build()
+            .map(|pool| pool.install(|| slot.take().map(|f| f())))
+    } else {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_scoped(
+                |t| t.run(),
+                |pool| pool.install(|| slot.take().map(|f| f())),
+            )
+    };
+    match pooled {
+        Ok(Some(v)) => v,
+        _ => (f.take().expect("the pool did not run the call"))(),
+    }
+}
+
 fn null(what: &str) -> Fail {
     fail(SDV_ERR_NULL, format!("{what} is NULL"))
 }
@@ -411,6 +442,15 @@ pub extern "C" fn sdv_status_name(status: i32) -> *const c_char {
         _ => c"(unknown status)",
     };
     s.as_ptr()
+}
+
+/// Sets how many threads each encode, decode and surface extraction uses, for every thread of
+/// the process: 0 or 1 (the default) runs on the calling thread alone; `n` > 1 starts `n`
+/// worker threads for each such call and joins them before it returns. (With `n` > 1 valgrind
+/// may count the worker threads' bookkeeping as "possibly lost"; it is freed lazily.)
+#[no_mangle]
+pub extern "C" fn sdv_set_threads(n: u32) {
+    THREADS.store(n, Ordering::Relaxed);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -617,7 +657,7 @@ pub unsafe extern "C" fn sdv_encode(
             .extend(p.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
         mesh.triangles
             .extend(t.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
-        let (bytes, _) = codec::encode_mesh(&mesh, &opts)?;
+        let (bytes, _) = parallel(|| codec::encode_mesh(&mesh, &opts))?;
         *out = boxed(sdv_buffer { bytes });
         Ok(SDV_OK)
     })
@@ -668,7 +708,8 @@ pub unsafe extern "C" fn sdv_encode_volume(
         let opts = options_arg(opts)?;
         let mut data = try_vec(n, "samples")?;
         data.extend_from_slice(s);
-        let (bytes, _) = codec::encode_volume(&Volume { grid, data }, &opts)?;
+        let vol = Volume { grid, data };
+        let (bytes, _) = parallel(|| codec::encode_volume(&vol, &opts))?;
         *out = boxed(sdv_buffer { bytes });
         Ok(SDV_OK)
     })
@@ -912,11 +953,16 @@ pub unsafe extern "C" fn sdv_decoder_decode(
             set_error("sdv_decoder_decode: the header is not complete yet");
             return Ok(SDV_NEED_MORE);
         };
-        let decoded = d.decode(budget, level as usize)?;
-        let m = match mesh {
-            Some(_) => Some(libsdv::surface::try_extract_mesh_at(&decoded.volume, 0.0)?),
-            None => None,
-        };
+        let want_mesh = mesh.is_some();
+        let (decoded, m) = parallel(|| -> libsdv::Result<_> {
+            let decoded = d.decode(budget, level as usize)?;
+            let m = if want_mesh {
+                Some(libsdv::surface::try_extract_mesh_at(&decoded.volume, 0.0)?)
+            } else {
+                None
+            };
+            Ok((decoded, m))
+        })?;
         if let Some(s) = stats.as_mut() {
             *s = sdv_decode_stats {
                 bytes_used: decoded.bytes_used,
@@ -992,7 +1038,7 @@ pub unsafe extern "C" fn sdv_volume_extract_mesh(
     guard("sdv_volume_extract_mesh", || {
         let out = out_param(out, "out")?;
         let v = handle(volume, "volume")?;
-        let mesh = libsdv::surface::try_extract_mesh_at(&v.vol, iso)?;
+        let mesh = parallel(|| libsdv::surface::try_extract_mesh_at(&v.vol, iso))?;
         *out = boxed(sdv_mesh { mesh });
         Ok(SDV_OK)
     })

@@ -1,0 +1,497 @@
+/* The C ABI from a C (and C++) program: encode a real mesh, decode it at several budgets,
+ * feed it byte by byte through the incremental decoder, and check the error paths.
+ * Usage: sdv_test MESH.ply SCRATCH_DIR. Compiled by tests/c_api.rs with
+ * -std=c99 -Wall -Wextra -Werror -pedantic (and as C++), run under valgrind. */
+#include "sdv.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static int failures = 0;
+static int checks = 0;
+
+#define CHECK(cond)                                                                    \
+    do {                                                                               \
+        checks++;                                                                      \
+        if (!(cond)) {                                                                 \
+            failures++;                                                                \
+            fprintf(stderr, "%s:%d: CHECK failed: %s (last error: %s)\n", __FILE__,    \
+                    __LINE__, #cond, sdv_last_error());                                \
+        }                                                                              \
+    } while (0)
+
+#define CHECK_STATUS(call, want)                                                       \
+    do {                                                                               \
+        sdv_status got_ = (call);                                                      \
+        checks++;                                                                      \
+        if (got_ != (want)) {                                                          \
+            failures++;                                                                \
+            fprintf(stderr, "%s:%d: %s gave %s, expected %s (last error: %s)\n",       \
+                    __FILE__, __LINE__, #call, sdv_status_name(got_),                  \
+                    sdv_status_name(want), sdv_last_error());                          \
+        }                                                                              \
+    } while (0)
+
+/* The last error is set and mentions `needle`. */
+static int error_mentions(const char *needle) {
+    const char *e = sdv_last_error();
+    return e != NULL && strstr(e, needle) != NULL;
+}
+
+/* Root-mean-square difference of two volumes on the same grid, or -1. */
+static double rms_diff(const sdv_volume *a, const sdv_volume *b) {
+    size_t n = sdv_volume_sample_count(a), i;
+    const float *x = sdv_volume_samples(a), *y = sdv_volume_samples(b);
+    double s = 0.0;
+    if (n == 0 || n != sdv_volume_sample_count(b) || x == NULL || y == NULL) {
+        return -1.0;
+    }
+    for (i = 0; i < n; i++) {
+        double d = (double)x[i] - (double)y[i];
+        s += d * d;
+    }
+    return sqrt(s / (double)n);
+}
+
+/* Every index of `m` is in range and every position finite. */
+static int mesh_ok(const sdv_mesh *m) {
+    size_t nv = sdv_mesh_vertex_count(m), nt = sdv_mesh_triangle_count(m), i;
+    const float *p = sdv_mesh_positions(m);
+    const uint32_t *t = sdv_mesh_indices(m);
+    if (nt == 0 || nv == 0 || p == NULL || t == NULL) {
+        return 0;
+    }
+    for (i = 0; i < 3 * nt; i++) {
+        if (t[i] >= nv) {
+            return 0;
+        }
+    }
+    for (i = 0; i < 3 * nv; i++) {
+        if (!(p[i] == p[i]) || p[i] > 1e30f || p[i] < -1e30f) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static void test_versions(void) {
+    sdv_decoder *dec = (sdv_decoder *)1;
+    sdv_encode_options opts;
+    CHECK(sdv_abi_version() == SDV_ABI_VERSION);
+    CHECK(sdv_version() == 0x000100u);
+    CHECK(strcmp(sdv_version_string(), "0.1.0") == 0);
+    CHECK(strcmp(sdv_status_name(SDV_ERR_ABI), "SDV_ERR_ABI") == 0);
+    CHECK(sdv_status_name(12345) != NULL);
+    /* A different major, or a newer minor, is refused. */
+    CHECK_STATUS(sdv_decoder_new(SDV_ABI_VERSION + 0x100, &dec), SDV_ERR_ABI);
+    CHECK(dec == NULL);
+    CHECK(error_mentions("ABI version"));
+    CHECK_STATUS(sdv_decoder_new(SDV_ABI_VERSION + 1, &dec), SDV_ERR_ABI);
+    CHECK_STATUS(sdv_encode_options_init(0, &opts), SDV_ERR_ABI);
+    CHECK_STATUS(sdv_decoder_open(SDV_ABI_VERSION - 0x100, (const uint8_t *)"x", 1, &dec),
+                 SDV_ERR_ABI);
+    CHECK(dec == NULL);
+}
+
+static void test_null_arguments(void) {
+    sdv_buffer *buf = (sdv_buffer *)1;
+    sdv_decoder *dec = NULL;
+    sdv_mesh *mesh = (sdv_mesh *)1;
+    sdv_volume *vol = NULL;
+    sdv_info info;
+    sdv_grid grid;
+    const float tri[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    const uint32_t idx[3] = {0, 1, 2};
+
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, tri, 3, idx, 1, NULL, NULL), SDV_ERR_NULL);
+    CHECK(error_mentions("out is NULL"));
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, NULL, 3, idx, 1, NULL, &buf), SDV_ERR_NULL);
+    CHECK(buf == NULL);
+    CHECK(error_mentions("positions"));
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, tri, 3, NULL, 1, NULL, &buf), SDV_ERR_NULL);
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, NULL, 0, NULL, 0, NULL, &buf), SDV_ERR_INVALID);
+    CHECK(error_mentions("no triangles"));
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, tri, (size_t)-1, idx, 1, NULL, &buf),
+                 SDV_ERR_TOO_LARGE);
+    CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, NULL), SDV_ERR_NULL);
+    CHECK_STATUS(sdv_encode_volume(SDV_ABI_VERSION, NULL, tri, 9, NULL, &buf), SDV_ERR_NULL);
+    CHECK_STATUS(sdv_decoder_new(SDV_ABI_VERSION, NULL), SDV_ERR_NULL);
+    CHECK_STATUS(sdv_decoder_open(SDV_ABI_VERSION, NULL, 10, &dec), SDV_ERR_NULL);
+    CHECK(dec == NULL);
+    CHECK_STATUS(sdv_decoder_open(SDV_ABI_VERSION, NULL, 0, &dec), SDV_ERR_TRUNCATED);
+    CHECK(dec == NULL);
+    CHECK_STATUS(sdv_decoder_append(NULL, (const uint8_t *)idx, 1), SDV_ERR_NULL);
+    CHECK_STATUS(sdv_decoder_info(NULL, &info), SDV_ERR_NULL);
+    CHECK_STATUS(sdv_decoder_decode(NULL, SDV_BUDGET_ALL, 0, 0, &mesh, &vol, NULL),
+                 SDV_ERR_NULL);
+    CHECK(mesh == NULL && vol == NULL);
+    CHECK_STATUS(sdv_mesh_read_file(SDV_ABI_VERSION, NULL, &mesh), SDV_ERR_NULL);
+    CHECK_STATUS(sdv_mesh_read_file(SDV_ABI_VERSION, "/nonexistent/x.ply", &mesh), SDV_ERR_IO);
+    CHECK_STATUS(sdv_mesh_read_file(SDV_ABI_VERSION, "x.unknown", &mesh),
+                 SDV_ERR_NOT_SUPPORTED);
+    CHECK_STATUS(sdv_mesh_write_file(NULL, "x.ply"), SDV_ERR_NULL);
+    CHECK_STATUS(sdv_volume_grid(NULL, &grid), SDV_ERR_NULL);
+    CHECK_STATUS(sdv_volume_extract_mesh(NULL, 0.0f, &mesh), SDV_ERR_NULL);
+    CHECK(sdv_mesh_vertex_count(NULL) == 0);
+    CHECK(sdv_mesh_triangle_count(NULL) == 0);
+    CHECK(sdv_mesh_positions(NULL) == NULL);
+    CHECK(sdv_mesh_indices(NULL) == NULL);
+    CHECK(sdv_buffer_data(NULL) == NULL);
+    CHECK(sdv_buffer_size(NULL) == 0);
+    CHECK(sdv_volume_samples(NULL) == NULL);
+    CHECK(sdv_volume_sample_count(NULL) == 0);
+    sdv_mesh_free(NULL);
+    sdv_buffer_free(NULL);
+    sdv_volume_free(NULL);
+    sdv_decoder_free(NULL);
+    CHECK(sdv_last_error() != NULL);
+}
+
+static void test_bad_options(const sdv_mesh *mesh) {
+    sdv_encode_options opts;
+    sdv_buffer *buf = NULL;
+    const float *p = sdv_mesh_positions(mesh);
+    const uint32_t *t = sdv_mesh_indices(mesh);
+    size_t nv = sdv_mesh_vertex_count(mesh), nt = sdv_mesh_triangle_count(mesh);
+    uint32_t bad[3] = {0, 1, 0};
+
+    bad[2] = (uint32_t)nv; /* one past the last vertex */
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, bad, 1, NULL, &buf), SDV_ERR_INVALID);
+    CHECK(error_mentions("triangle 0"));
+    CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, &opts), SDV_OK);
+    opts.sign = 7;
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &buf), SDV_ERR_INVALID);
+    CHECK(error_mentions("sign"));
+    CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, &opts), SDV_OK);
+    opts.resolution = 0;
+    opts.cell = -1.0;
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &buf), SDV_ERR_INVALID);
+    opts.resolution = 3;
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &buf), SDV_ERR_INVALID);
+    CHECK(error_mentions("resolution"));
+    opts.resolution = 32;
+    opts.max_bytes = 10; /* smaller than the headers */
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &buf), SDV_ERR_INVALID);
+    CHECK(buf == NULL);
+}
+
+/* Opens `data` and decodes all of it, or returns the status. */
+static sdv_status open_and_decode(const uint8_t *data, size_t size) {
+    sdv_decoder *dec = NULL;
+    sdv_mesh *mesh = NULL;
+    sdv_status st = sdv_decoder_open(SDV_ABI_VERSION, data, size, &dec);
+    if (st == SDV_OK) {
+        st = sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 1, &mesh, NULL, NULL);
+    }
+    sdv_mesh_free(mesh);
+    sdv_decoder_free(dec);
+    return st;
+}
+
+static void test_corrupt(const uint8_t *file, size_t size, size_t header_bytes) {
+    uint8_t *copy = (uint8_t *)malloc(size);
+    size_t i;
+    if (copy == NULL) {
+        CHECK(copy != NULL);
+        return;
+    }
+    CHECK_STATUS(open_and_decode((const uint8_t *)"not an sdv file", 15), SDV_ERR_INVALID);
+    CHECK(error_mentions("signature"));
+    CHECK_STATUS(open_and_decode(file, 20), SDV_ERR_TRUNCATED);
+    CHECK(error_mentions("shorter than its header"));
+    CHECK_STATUS(open_and_decode(file, header_bytes - 1), SDV_ERR_TRUNCATED);
+    CHECK_STATUS(open_and_decode(file, header_bytes), SDV_OK);
+    /* One flipped bit anywhere in the header before DATA is caught by a CRC or a check. */
+    for (i = 0; i + 8 < header_bytes; i++) {
+        memcpy(copy, file, size);
+        copy[i] ^= 0x10;
+        if (open_and_decode(copy, size) >= 0) {
+            fprintf(stderr, "flipped byte %u of the header was accepted\n", (unsigned)i);
+            CHECK(0);
+        }
+    }
+    /* A flipped payload byte is caught by DATA's CRC once the file is whole... */
+    memcpy(copy, file, size);
+    copy[header_bytes + (size - header_bytes) / 2] ^= 0x01;
+    CHECK_STATUS(open_and_decode(copy, size), SDV_ERR_INVALID);
+    CHECK(error_mentions("CRC"));
+    /* ...and a prefix without the CRC still decodes, without crashing, to something. */
+    CHECK_STATUS(open_and_decode(copy, size - 8), SDV_OK);
+    /* Trailing garbage. */
+    {
+        uint8_t *longer = (uint8_t *)malloc(size + 3);
+        if (longer != NULL) {
+            memcpy(longer, file, size);
+            memset(longer + size, 0xAB, 3);
+            CHECK_STATUS(open_and_decode(longer, size + 3), SDV_ERR_INVALID);
+            free(longer);
+        }
+    }
+    free(copy);
+}
+
+/* Decodes the whole file at several byte budgets and pass counts. */
+static void test_budgets(sdv_decoder *dec, const sdv_info *info, const sdv_volume *full) {
+    size_t budgets[5];
+    double errs[5];
+    int k;
+    uint32_t p;
+    sdv_mesh *mesh = NULL;
+    sdv_volume *vol = NULL;
+    sdv_decode_stats stats;
+    size_t payload = info->file_bytes - info->header_bytes;
+
+    budgets[0] = info->header_bytes + payload / 16;
+    budgets[1] = info->header_bytes + payload / 8;
+    budgets[2] = info->header_bytes + payload / 4;
+    budgets[3] = info->header_bytes + payload / 2;
+    budgets[4] = info->file_bytes;
+    for (k = 0; k < 5; k++) {
+        CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_BYTES, budgets[k], 0, &mesh, &vol,
+                                        &stats),
+                     SDV_OK);
+        CHECK(stats.bytes_used <= budgets[k]);
+        CHECK(stats.grid.dims[0] == info->grid.dims[0]);
+        CHECK(mesh_ok(mesh));
+        errs[k] = rms_diff(vol, full);
+        CHECK(errs[k] >= 0.0);
+        CHECK(stats.complete == (k == 4));
+        printf("budget %6u bytes: %6u vertices, %6u triangles, RMS %.5f of a cell %.5f\n",
+               (unsigned)budgets[k], (unsigned)sdv_mesh_vertex_count(mesh),
+               (unsigned)sdv_mesh_triangle_count(mesh), errs[k], info->grid.cell);
+        sdv_mesh_free(mesh);
+        sdv_volume_free(vol);
+    }
+    CHECK(errs[4] == 0.0);
+    CHECK(errs[2] < errs[0]);
+    CHECK(errs[3] < errs[1]);
+
+    /* A budget that ends inside the headers, a bad kind, a level beyond the coarsest. */
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_BYTES, info->header_bytes - 1, 0, &mesh,
+                                    NULL, NULL),
+                 SDV_ERR_INVALID);
+    CHECK(mesh == NULL);
+    CHECK_STATUS(sdv_decoder_decode(dec, 9, 0, 0, &mesh, NULL, NULL), SDV_ERR_INVALID);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, info->levels + 1, &mesh, NULL,
+                                    NULL),
+                 SDV_ERR_INVALID);
+    CHECK(error_mentions("level"));
+
+    /* Pass budgets: each pass count is honoured, and all passes give the full volume. */
+    for (p = 1; p <= info->passes; p += (info->passes + 3) / 4) {
+        CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_PASSES, p, 0, NULL, NULL, &stats),
+                     SDV_OK);
+        CHECK(stats.passes_complete == p);
+    }
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_PASSES, info->passes, 0, NULL, &vol,
+                                    &stats),
+                 SDV_OK);
+    CHECK(rms_diff(vol, full) == 0.0);
+    sdv_volume_free(vol);
+
+    /* The coarsest level: a grid about 2^levels times coarser, still a surface. */
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 1, &mesh, &vol, &stats), SDV_OK);
+    CHECK(stats.grid.cell == 2.0 * info->grid.cell);
+    CHECK(stats.grid.dims[0] <= info->grid.dims[0] / 2 + 1);
+    CHECK(sdv_volume_sample_count(vol) ==
+          stats.grid.dims[0] * stats.grid.dims[1] * stats.grid.dims[2]);
+    CHECK(mesh_ok(mesh));
+    sdv_mesh_free(mesh);
+    sdv_volume_free(vol);
+}
+
+/* Feeds the file one byte at a time, decoding a few times on the way. */
+static void test_incremental(const uint8_t *file, size_t size, size_t header_bytes,
+                             const sdv_volume *full) {
+    sdv_decoder *dec = NULL;
+    sdv_mesh *mesh = NULL;
+    sdv_volume *vol = NULL;
+    sdv_info info;
+    sdv_decode_stats stats;
+    size_t n, next_decode = header_bytes, decodes = 0, wrong = 0;
+    double last_err = -1.0;
+
+    CHECK_STATUS(sdv_decoder_new(SDV_ABI_VERSION, &dec), SDV_OK);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, &mesh, NULL, NULL),
+                 SDV_NEED_MORE);
+    CHECK(mesh == NULL);
+    CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_NEED_MORE);
+    CHECK_STATUS(sdv_decoder_append(dec, NULL, 0), SDV_NEED_MORE);
+    for (n = 1; n <= size; n++) {
+        sdv_status st = sdv_decoder_append(dec, file + n - 1, 1);
+        if (st != (n < header_bytes ? SDV_NEED_MORE : SDV_OK)) {
+            wrong++;
+        }
+        if (n == next_decode || n == size) {
+            CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, &mesh, &vol, &stats),
+                         SDV_OK);
+            CHECK(stats.bytes_used <= n);
+            if (n > header_bytes + (size - header_bytes) / 8) {
+                CHECK(mesh_ok(mesh));
+            }
+            last_err = rms_diff(vol, full);
+            sdv_mesh_free(mesh);
+            sdv_volume_free(vol);
+            mesh = NULL;
+            vol = NULL;
+            decodes++;
+            next_decode += (size - header_bytes) / 5 + 1;
+        }
+    }
+    CHECK(wrong == 0);
+    CHECK(decodes >= 6);
+    CHECK(last_err == 0.0);
+    CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_OK);
+    CHECK(info.complete == 1);
+    CHECK(info.bytes_present == size);
+    CHECK(info.passes_present == info.passes);
+    /* A byte past the end is refused, and the decoder stays usable. */
+    CHECK_STATUS(sdv_decoder_append(dec, file, 1), SDV_ERR_INVALID);
+    CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_OK);
+    CHECK(info.bytes_present == size && info.complete == 1);
+    sdv_decoder_free(dec);
+
+    /* A corrupt stream: the append that breaks the header is refused, nothing else moves. */
+    CHECK_STATUS(sdv_decoder_new(SDV_ABI_VERSION, &dec), SDV_OK);
+    CHECK_STATUS(sdv_decoder_append(dec, file, 8), SDV_NEED_MORE);
+    CHECK_STATUS(sdv_decoder_append(dec, (const uint8_t *)"\xff\xff\xff\xff????", 8),
+                 SDV_ERR_INVALID);
+    CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_NEED_MORE);
+    CHECK(info.bytes_present == 8);
+    CHECK_STATUS(sdv_decoder_append(dec, file + 8, size - 8), SDV_OK);
+    CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_OK);
+    CHECK(info.complete == 1);
+    sdv_decoder_free(dec);
+}
+
+static void test_volume_roundtrip(const sdv_volume *full, const char *scratch,
+                                  const sdv_mesh *decoded) {
+    sdv_grid grid;
+    sdv_buffer *buf = NULL;
+    sdv_decoder *dec = NULL;
+    sdv_volume *back = NULL;
+    sdv_mesh *mesh = NULL, *reread = NULL;
+    size_t i, n = sdv_volume_sample_count(full), inside = 0;
+    const float *s = sdv_volume_samples(full);
+    char path[1024];
+
+    CHECK_STATUS(sdv_volume_grid(full, &grid), SDV_OK);
+    CHECK(n == grid.dims[0] * grid.dims[1] * grid.dims[2]);
+    for (i = 0; i < n; i++) {
+        inside += s[i] < 0.0f;
+    }
+    CHECK(inside > 0 && inside < n);
+    CHECK_STATUS(sdv_volume_extract_mesh(full, 0.0f, &mesh), SDV_OK);
+    CHECK(sdv_mesh_triangle_count(mesh) == sdv_mesh_triangle_count(decoded));
+    sdv_mesh_free(mesh);
+    mesh = NULL;
+
+    CHECK_STATUS(sdv_encode_volume(SDV_ABI_VERSION, &grid, s, n - 1, NULL, &buf),
+                 SDV_ERR_INVALID);
+    CHECK_STATUS(sdv_encode_volume(SDV_ABI_VERSION, &grid, s, n, NULL, &buf), SDV_OK);
+    CHECK_STATUS(sdv_decoder_open(SDV_ABI_VERSION, sdv_buffer_data(buf), sdv_buffer_size(buf),
+                                  &dec),
+                 SDV_OK);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, &mesh, &back, NULL), SDV_OK);
+    /* Coded again on the same step: close to the original. */
+    CHECK(rms_diff(back, full) >= 0.0 && rms_diff(back, full) < grid.cell / 4.0);
+    CHECK(mesh_ok(mesh));
+
+    if (strlen(scratch) < sizeof path - 16) {
+        sprintf(path, "%s/decoded.ply", scratch);
+        CHECK_STATUS(sdv_mesh_write_file(mesh, path), SDV_OK);
+        CHECK_STATUS(sdv_mesh_read_file(SDV_ABI_VERSION, path, &reread), SDV_OK);
+        CHECK(sdv_mesh_triangle_count(reread) == sdv_mesh_triangle_count(mesh));
+        sprintf(path, "%s/decoded.xyz", scratch);
+        CHECK_STATUS(sdv_mesh_write_file(mesh, path), SDV_ERR_NOT_SUPPORTED);
+    }
+    sdv_mesh_free(reread);
+    sdv_mesh_free(mesh);
+    sdv_volume_free(back);
+    sdv_decoder_free(dec);
+    sdv_buffer_free(buf);
+}
+
+int main(int argc, char **argv) {
+    sdv_mesh *input = NULL, *decoded = NULL;
+    sdv_encode_options opts;
+    sdv_buffer *buf = NULL;
+    sdv_decoder *dec = NULL;
+    sdv_volume *full = NULL;
+    sdv_info info;
+    const uint8_t *file;
+    size_t size;
+
+    if (argc != 3) {
+        fprintf(stderr, "usage: %s MESH SCRATCH_DIR\n", argv[0]);
+        return 2;
+    }
+    test_versions();
+    test_null_arguments();
+
+    CHECK_STATUS(sdv_mesh_read_file(SDV_ABI_VERSION, argv[1], &input), SDV_OK);
+    if (input == NULL) {
+        return 1;
+    }
+    printf("%s: %u vertices, %u triangles\n", argv[1],
+           (unsigned)sdv_mesh_vertex_count(input), (unsigned)sdv_mesh_triangle_count(input));
+    test_bad_options(input);
+
+    CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, &opts), SDV_OK);
+    CHECK(opts.resolution == 128 && opts.sign == SDV_SIGN_PSEUDONORMAL);
+    opts.resolution = 40;
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, sdv_mesh_positions(input),
+                            sdv_mesh_vertex_count(input), sdv_mesh_indices(input),
+                            sdv_mesh_triangle_count(input), &opts, &buf),
+                 SDV_OK);
+    if (buf == NULL) {
+        sdv_mesh_free(input);
+        return 1;
+    }
+    file = sdv_buffer_data(buf);
+    size = sdv_buffer_size(buf);
+    printf("encoded at resolution 40: %u bytes\n", (unsigned)size);
+
+    CHECK_STATUS(sdv_decoder_open(SDV_ABI_VERSION, file, size, &dec), SDV_OK);
+    CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_OK);
+    CHECK(info.file_bytes == size && info.bytes_present == size && info.complete == 1);
+    CHECK(info.header_bytes > 8 && info.header_bytes < size);
+    CHECK(info.levels >= 1 && info.passes >= 4 && info.passes_present == info.passes);
+    CHECK(info.grid.dims[0] <= 40 && info.grid.dims[1] <= 40 && info.grid.dims[2] <= 40);
+    printf("grid %ux%ux%u, %u levels, %u passes, %u header bytes\n",
+           (unsigned)info.grid.dims[0], (unsigned)info.grid.dims[1],
+           (unsigned)info.grid.dims[2], info.levels, info.passes,
+           (unsigned)info.header_bytes);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, &decoded, &full, NULL), SDV_OK);
+    CHECK(mesh_ok(decoded));
+
+    if (full != NULL) {
+        test_budgets(dec, &info, full);
+        test_incremental(file, size, info.header_bytes, full);
+        test_volume_roundtrip(full, argv[2], decoded);
+    }
+    test_corrupt(file, size, info.header_bytes);
+
+    /* A size-limited file is a prefix of the full one, cut at a pass or byte. */
+    {
+        sdv_buffer *small = NULL;
+        opts.max_bytes = info.header_bytes + (size - info.header_bytes) / 3;
+        CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, sdv_mesh_positions(input),
+                                sdv_mesh_vertex_count(input), sdv_mesh_indices(input),
+                                sdv_mesh_triangle_count(input), &opts, &small),
+                     SDV_OK);
+        CHECK(sdv_buffer_size(small) <= opts.max_bytes);
+        CHECK_STATUS(open_and_decode(sdv_buffer_data(small), sdv_buffer_size(small)), SDV_OK);
+        sdv_buffer_free(small);
+    }
+
+    sdv_volume_free(full);
+    sdv_mesh_free(decoded);
+    sdv_decoder_free(dec);
+    sdv_buffer_free(buf);
+    sdv_mesh_free(input);
+    printf("%d checks, %d failed\n", checks, failures);
+    return failures == 0 ? 0 : 1;
+}
