@@ -26,219 +26,219 @@
 #include <stddef.h>
 #include <stdint.h>
 
-/*
- The ABI version of this header: `(major << 8) | minor`. Pass it to every constructor; the
- library refuses a caller whose major differs from its own or whose minor is newer.
+/**
+ * The ABI version of this header: `(major << 8) | minor`. Pass it to every constructor; the
+ * library refuses a caller whose major differs from its own or whose minor is newer.
  */
 #define SDV_ABI_VERSION 256
 
-/*
- `sdv_encode_options.sign`: angle-weighted pseudonormals (the default).
+/**
+ * `sdv_encode_options.sign`: angle-weighted pseudonormals (the default).
  */
 #define SDV_SIGN_PSEUDONORMAL 0
 
-/*
- `sdv_encode_options.sign`: the paper's sign rules.
+/**
+ * `sdv_encode_options.sign`: the paper's sign rules.
  */
 #define SDV_SIGN_PAPER 1
 
-/*
- `sdv_encode_options.entropy`: adaptive binary arithmetic coding (the default).
+/**
+ * `sdv_encode_options.entropy`: adaptive binary arithmetic coding (the default).
  */
 #define SDV_ENTROPY_ARITHMETIC 0
 
-/*
- `sdv_encode_options.entropy`: raw decision bits, deflated (for comparison).
+/**
+ * `sdv_encode_options.entropy`: raw decision bits, deflated (for comparison).
  */
 #define SDV_ENTROPY_RAW_DEFLATE 1
 
-/*
- Decode budget: every byte present (`amount` is ignored).
+/**
+ * Decode budget: every byte present (`amount` is ignored).
  */
 #define SDV_BUDGET_ALL 0
 
-/*
- Decode budget: the first `amount` bytes of the file, headers included.
+/**
+ * Decode budget: the first `amount` bytes of the file, headers included.
  */
 #define SDV_BUDGET_BYTES 1
 
-/*
- Decode budget: the first `amount` coding passes.
+/**
+ * Decode budget: the first `amount` coding passes.
  */
 #define SDV_BUDGET_PASSES 2
 
-/*
- What a call did. `SDV_OK` and `SDV_NEED_MORE` are not failures; every negative status is,
- and then `sdv_last_error()` says what went wrong and where.
+/**
+ * What a call did. `SDV_OK` and `SDV_NEED_MORE` are not failures; every negative status is,
+ * and then `sdv_last_error()` says what went wrong and where.
  */
 typedef enum sdv_status {
-  /*
-   Success.
+  /**
+   * Success.
    */
   SDV_OK = 0,
-  /*
-   Not a failure: the decoder has not yet received the whole header (signature, HEAD, BAND,
-   PASS); append more bytes. `sdv_last_error()` says how many are needed at least.
+  /**
+   * Not a failure: the decoder has not yet received the whole header (signature, HEAD, BAND,
+   * PASS); append more bytes. `sdv_last_error()` says how many are needed at least.
    */
   SDV_NEED_MORE = 1,
-  /*
-   A required pointer argument was NULL.
+  /**
+   * A required pointer argument was NULL.
    */
   SDV_ERR_NULL = -1,
-  /*
-   Malformed input: a corrupt file, an index out of range, a bad option.
+  /**
+   * Malformed input: a corrupt file, an index out of range, a bad option.
    */
   SDV_ERR_INVALID = -2,
-  /*
-   Well-formed input that this version does not support.
+  /**
+   * Well-formed input that this version does not support.
    */
   SDV_ERR_NOT_SUPPORTED = -3,
-  /*
-   A size or count beyond a limit (refused before allocating).
+  /**
+   * A size or count beyond a limit (refused before allocating).
    */
   SDV_ERR_TOO_LARGE = -4,
-  /*
-   The caller's `SDV_ABI_VERSION` is not compatible with this library.
+  /**
+   * The caller's `SDV_ABI_VERSION` is not compatible with this library.
    */
   SDV_ERR_ABI = -5,
-  /*
-   Memory could not be allocated.
+  /**
+   * Memory could not be allocated.
    */
   SDV_ERR_NO_MEMORY = -6,
-  /*
-   A file could not be read or written.
+  /**
+   * A file could not be read or written.
    */
   SDV_ERR_IO = -7,
-  /*
-   `sdv_decoder_open` was given a prefix that ends before the payload starts.
+  /**
+   * `sdv_decoder_open` was given a prefix that ends before the payload starts.
    */
   SDV_ERR_TRUNCATED = -8,
-  /*
-   A bug in libsdv (a caught panic); the handles passed in are still valid.
+  /**
+   * A bug in libsdv (a caught panic); the handles passed in are still valid.
    */
   SDV_ERR_INTERNAL = -9,
 } sdv_status;
 
-/*
- A byte buffer owned by the library (an encoded `.sdv` file).
+/**
+ * A byte buffer owned by the library (an encoded `.sdv` file).
  */
 typedef struct sdv_buffer sdv_buffer;
 
-/*
- A decoder: opened on a whole file or a prefix, or fed bytes as they arrive.
+/**
+ * A decoder: opened on a whole file or a prefix, or fed bytes as they arrive.
  */
 typedef struct sdv_decoder sdv_decoder;
 
-/*
- A triangle mesh owned by the library: `float[3]` positions and `uint32_t[3]` triangles.
+/**
+ * A triangle mesh owned by the library: `float[3]` positions and `uint32_t[3]` triangles.
  */
 typedef struct sdv_mesh sdv_mesh;
 
-/*
- A signed-distance volume owned by the library (negative inside).
+/**
+ * A signed-distance volume owned by the library (negative inside).
  */
 typedef struct sdv_volume sdv_volume;
 
-/*
- Encoder settings. Fill with `sdv_encode_options_init`, then change what you need.
+/**
+ * Encoder settings. Fill with `sdv_encode_options_init`, then change what you need.
  */
 typedef struct sdv_encode_options {
-  /*
-   Samples along the longest axis of the grid, a margin of 3 cells on every side included
-   (at least 8); 0 to use `cell` instead. Default 128.
+  /**
+   * Samples along the longest axis of the grid, a margin of 3 cells on every side included
+   * (at least 8); 0 to use `cell` instead. Default 128.
    */
   uint32_t resolution;
-  /*
-   Cell width in the mesh's units, used when `resolution` is 0. Default 0.
+  /**
+   * Cell width in the mesh's units, used when `resolution` is 0. Default 0.
    */
   double cell;
-  /*
-   Largest file size in bytes: the payload is cut to fit; 0 for no limit. Default 0.
+  /**
+   * Largest file size in bytes: the payload is cut to fit; 0 for no limit. Default 0.
    */
   size_t max_bytes;
-  /*
-   `SDV_SIGN_PSEUDONORMAL` (default) or `SDV_SIGN_PAPER`.
+  /**
+   * `SDV_SIGN_PSEUDONORMAL` (default) or `SDV_SIGN_PAPER`.
    */
   uint32_t sign;
-  /*
-   `SDV_ENTROPY_ARITHMETIC` (default) or `SDV_ENTROPY_RAW_DEFLATE`.
+  /**
+   * `SDV_ENTROPY_ARITHMETIC` (default) or `SDV_ENTROPY_RAW_DEFLATE`.
    */
   uint32_t entropy;
-  /*
-   Quantisation step as a fraction of the cell width. Default 1/64.
+  /**
+   * Quantisation step as a fraction of the cell width. Default 1/64.
    */
   double quant;
 } sdv_encode_options;
 
-/*
- A regular grid: sample `(i, j, k)` sits at `origin + cell * (i, j, k)`.
+/**
+ * A regular grid: sample `(i, j, k)` sits at `origin + cell * (i, j, k)`.
  */
 typedef struct sdv_grid {
-  /*
-   Samples along x, y and z.
+  /**
+   * Samples along x, y and z.
    */
   size_t dims[3];
   double origin[3];
-  /*
-   Cell width (the same along every axis).
+  /**
+   * Cell width (the same along every axis).
    */
   double cell;
 } sdv_grid;
 
-/*
- What a decoder knows about its file.
+/**
+ * What a decoder knows about its file.
  */
 typedef struct sdv_info {
-  /*
-   The full-resolution grid (level 0).
+  /**
+   * The full-resolution grid (level 0).
    */
   struct sdv_grid grid;
-  /*
-   The coarsest level: levels 0 (full) to `levels` may be decoded; level `l` has cell
-   `grid.cell * 2^l`.
+  /**
+   * The coarsest level: levels 0 (full) to `levels` may be decoded; level `l` has cell
+   * `grid.cell * 2^l`.
    */
   uint32_t levels;
-  /*
-   Coding passes in the file's index, and how many of them are wholly present.
+  /**
+   * Coding passes in the file's index, and how many of them are wholly present.
    */
   uint32_t passes;
   uint32_t passes_present;
-  /*
-   Bytes before the payload: the smallest byte budget.
+  /**
+   * Bytes before the payload: the smallest byte budget.
    */
   size_t header_bytes;
-  /*
-   The size of the whole file, as its header declares it.
+  /**
+   * The size of the whole file, as its header declares it.
    */
   size_t file_bytes;
-  /*
-   Bytes received so far.
+  /**
+   * Bytes received so far.
    */
   size_t bytes_present;
-  /*
-   1 when every byte of the file is present and its checksum verified, else 0.
+  /**
+   * 1 when every byte of the file is present and its checksum verified, else 0.
    */
   int32_t complete;
 } sdv_info;
 
-/*
- What one decode used.
+/**
+ * What one decode used.
  */
 typedef struct sdv_decode_stats {
-  /*
-   File bytes that contributed, headers included.
+  /**
+   * File bytes that contributed, headers included.
    */
   size_t bytes_used;
-  /*
-   Coding passes decoded to their end.
+  /**
+   * Coding passes decoded to their end.
    */
   uint32_t passes_complete;
-  /*
-   1 when the whole file was present and every pass was decoded, else 0.
+  /**
+   * 1 when the whole file was present and every pass was decoded, else 0.
    */
   int32_t complete;
-  /*
-   The grid of the decoded volume (coarser than the file's when `level` > 0).
+  /**
+   * The grid of the decoded volume (coarser than the file's when `level` > 0).
    */
   struct sdv_grid grid;
 } sdv_decode_stats;
@@ -247,83 +247,91 @@ typedef struct sdv_decode_stats {
 extern "C" {
 #endif // __cplusplus
 
-/*
- The library's version as `(major << 16) | (minor << 8) | patch`.
+/**
+ * The library's version as `(major << 16) | (minor << 8) | patch`.
  */
 uint32_t sdv_version(void);
 
-/*
- The library's version as a static string, such as "0.1.0".
+/**
+ * The library's version as a static string, such as "0.1.0".
  */
 const char *sdv_version_string(void);
 
-/*
- The ABI version the library implements (compare with `SDV_ABI_VERSION`).
+/**
+ * The ABI version the library implements (compare with `SDV_ABI_VERSION`).
  */
 uint32_t sdv_abi_version(void);
 
-/*
- The message of the most recent failure (or `SDV_NEED_MORE`) on the calling thread, or ""
- if there was none. Calls that succeed leave it unchanged. The string is owned by the library
- and valid until the next failing call on this thread; never NULL.
+/**
+ * The message of the most recent failure (or `SDV_NEED_MORE`) on the calling thread, or ""
+ * if there was none. Calls that succeed leave it unchanged. The string is owned by the library
+ * and valid until the next failing call on this thread; never NULL.
  */
 const char *sdv_last_error(void);
 
-/*
- A short static name for `status`, such as "SDV_ERR_INVALID"; never NULL.
+/**
+ * A short static name for `status`, such as "SDV_ERR_INVALID"; never NULL.
  */
 const char *sdv_status_name(int32_t status);
 
-/*
- Reads a mesh file (OBJ, PLY, OFF, STL, glTF/GLB, optionally gzipped `.gz`), chosen by
- extension. On success `*out` is a new mesh to free with `sdv_mesh_free`; on failure NULL.
+/**
+ * Sets how many threads each encode, decode and surface extraction uses, for every thread of
+ * the process: 0 or 1 (the default) runs on the calling thread alone; `n` > 1 starts `n`
+ * worker threads for each such call and joins them before it returns. (With `n` > 1 valgrind
+ * may count the worker threads' bookkeeping as "possibly lost"; it is freed lazily.)
+ */
+void sdv_set_threads(uint32_t n);
+
+/**
+ * Reads a mesh file (OBJ, PLY, OFF, STL, glTF/GLB, optionally gzipped `.gz`), chosen by
+ * extension. On success `*out` is a new mesh to free with `sdv_mesh_free`; on failure NULL.
  */
 enum sdv_status sdv_mesh_read_file(uint32_t abi_version, const char *path, struct sdv_mesh **out);
 
-/*
- Writes `mesh` as binary PLY (`.ply`) or OBJ (`.obj`), chosen by extension. A failure leaves
- no partial file.
+/**
+ * Writes `mesh` as binary PLY (`.ply`) or OBJ (`.obj`), chosen by extension. A failure leaves
+ * no partial file.
  */
 enum sdv_status sdv_mesh_write_file(const struct sdv_mesh *mesh, const char *path);
 
-/*
- Number of vertices; 0 when `mesh` is NULL.
+/**
+ * Number of vertices; 0 when `mesh` is NULL.
  */
 size_t sdv_mesh_vertex_count(const struct sdv_mesh *mesh);
 
-/*
- Number of triangles; 0 when `mesh` is NULL.
+/**
+ * Number of triangles; 0 when `mesh` is NULL.
  */
 size_t sdv_mesh_triangle_count(const struct sdv_mesh *mesh);
 
-/*
- `3 * sdv_mesh_vertex_count(mesh)` floats, x y z per vertex, owned by the mesh; NULL when the
- mesh has no vertices or is NULL.
+/**
+ * `3 * sdv_mesh_vertex_count(mesh)` floats, x y z per vertex, owned by the mesh; NULL when the
+ * mesh has no vertices or is NULL.
  */
 const float *sdv_mesh_positions(const struct sdv_mesh *mesh);
 
-/*
- `3 * sdv_mesh_triangle_count(mesh)` vertex indices, three per triangle, counter-clockwise
- seen from outside, owned by the mesh; NULL when the mesh has no triangles or is NULL.
+/**
+ * `3 * sdv_mesh_triangle_count(mesh)` vertex indices, three per triangle, counter-clockwise
+ * seen from outside, owned by the mesh; NULL when the mesh has no triangles or is NULL.
  */
 const uint32_t *sdv_mesh_indices(const struct sdv_mesh *mesh);
 
-/*
- Frees a mesh; NULL is allowed and does nothing.
+/**
+ * Frees a mesh; NULL is allowed and does nothing.
  */
 void sdv_mesh_free(struct sdv_mesh *mesh);
 
-/*
- Fills `opts` with the defaults (resolution 128, no size limit, pseudonormal signs,
- arithmetic coding, quantisation 1/64 of a cell).
+/**
+ * Fills `opts` with the defaults (resolution 128, no size limit, pseudonormal signs,
+ * arithmetic coding, quantisation 1/64 of a cell).
  */
 enum sdv_status sdv_encode_options_init(uint32_t abi_version, struct sdv_encode_options *opts);
 
-/*
- Encodes a triangle mesh: `positions` holds `3 * vertex_count` floats (x y z per vertex),
- `indices` `3 * triangle_count` vertex indices. `opts` may be NULL for the defaults. On
- success `*out` is a new buffer holding the `.sdv` file, to free with `sdv_buffer_free`; on
- failure NULL. The arrays are only read during the call.
+/**
+ * Encodes a triangle mesh: `positions` holds `3 * vertex_count` floats (x y z per vertex),
+ * `indices` `3 * triangle_count` vertex indices. `opts` may be NULL for the defaults. On
+ * success `*out` is a new buffer holding the `.sdv` file, to free with `sdv_buffer_free`; on
+ * failure NULL. The arrays are only read during the call.
  */
 enum sdv_status sdv_encode(uint32_t abi_version,
                            const float *positions,
@@ -333,11 +341,11 @@ enum sdv_status sdv_encode(uint32_t abi_version,
                            const struct sdv_encode_options *opts,
                            struct sdv_buffer **out);
 
-/*
- Encodes a signed-distance volume (negative inside) on `grid`: `samples` holds
- `dims[0] * dims[1] * dims[2]` floats, x fastest (sample `(i, j, k)` at
- `i + dims[0] * (j + dims[1] * k)`). `opts` may be NULL; its `resolution` and `cell` are
- ignored. On success `*out` is a new buffer, to free with `sdv_buffer_free`.
+/**
+ * Encodes a signed-distance volume (negative inside) on `grid`: `samples` holds
+ * `dims[0] * dims[1] * dims[2]` floats, x fastest (sample `(i, j, k)` at
+ * `i + dims[0] * (j + dims[1] * k)`). `opts` may be NULL; its `resolution` and `cell` are
+ * ignored. On success `*out` is a new buffer, to free with `sdv_buffer_free`.
  */
 enum sdv_status sdv_encode_volume(uint32_t abi_version,
                                   const struct sdv_grid *grid,
@@ -346,61 +354,61 @@ enum sdv_status sdv_encode_volume(uint32_t abi_version,
                                   const struct sdv_encode_options *opts,
                                   struct sdv_buffer **out);
 
-/*
- The buffer's bytes, owned by the buffer; NULL when `buf` is NULL.
+/**
+ * The buffer's bytes, owned by the buffer; NULL when `buf` is NULL.
  */
 const uint8_t *sdv_buffer_data(const struct sdv_buffer *buf);
 
-/*
- The buffer's size in bytes; 0 when `buf` is NULL.
+/**
+ * The buffer's size in bytes; 0 when `buf` is NULL.
  */
 size_t sdv_buffer_size(const struct sdv_buffer *buf);
 
-/*
- Frees a buffer; NULL is allowed and does nothing.
+/**
+ * Frees a buffer; NULL is allowed and does nothing.
  */
 void sdv_buffer_free(struct sdv_buffer *buf);
 
-/*
- Creates an incremental decoder with no bytes yet: feed it with `sdv_decoder_append` and
- decode whenever you like once the header is in. Free with `sdv_decoder_free`.
+/**
+ * Creates an incremental decoder with no bytes yet: feed it with `sdv_decoder_append` and
+ * decode whenever you like once the header is in. Free with `sdv_decoder_free`.
  */
 enum sdv_status sdv_decoder_new(uint32_t abi_version, struct sdv_decoder **out);
 
-/*
- Opens a whole `.sdv` file or any prefix of one that reaches the payload (a shorter one gives
- `SDV_ERR_TRUNCATED`). The bytes are copied. On success `*out` is a new decoder, to free with
- `sdv_decoder_free` (more bytes may still be appended); on failure NULL.
+/**
+ * Opens a whole `.sdv` file or any prefix of one that reaches the payload (a shorter one gives
+ * `SDV_ERR_TRUNCATED`). The bytes are copied. On success `*out` is a new decoder, to free with
+ * `sdv_decoder_free` (more bytes may still be appended); on failure NULL.
  */
 enum sdv_status sdv_decoder_open(uint32_t abi_version,
                                  const uint8_t *data,
                                  size_t size,
                                  struct sdv_decoder **out);
 
-/*
- Appends the next `size` bytes of the file (NULL is allowed when `size` is 0). Returns
- `SDV_OK` once the header is complete (decoding is possible from then on), `SDV_NEED_MORE`
- before that, and a failure for a corrupt file or bytes past its end; after a failure the
- decoder is unchanged and still usable.
+/**
+ * Appends the next `size` bytes of the file (NULL is allowed when `size` is 0). Returns
+ * `SDV_OK` once the header is complete (decoding is possible from then on), `SDV_NEED_MORE`
+ * before that, and a failure for a corrupt file or bytes past its end; after a failure the
+ * decoder is unchanged and still usable.
  */
 enum sdv_status sdv_decoder_append(struct sdv_decoder *dec, const uint8_t *data, size_t size);
 
-/*
- What the decoder knows: `SDV_OK` and `*info` filled, or `SDV_NEED_MORE` (with only
- `bytes_present` set) before the header is complete.
+/**
+ * What the decoder knows: `SDV_OK` and `*info` filled, or `SDV_NEED_MORE` (with only
+ * `bytes_present` set) before the header is complete.
  */
 enum sdv_status sdv_decoder_info(struct sdv_decoder *dec, struct sdv_info *info);
 
-/*
- Decodes the bytes present at resolution `level` (0 = full; see `sdv_info.levels`), limited
- by `budget`: `SDV_BUDGET_ALL`, `SDV_BUDGET_BYTES` (the first `amount` bytes of the file,
- at least `sdv_info.header_bytes`) or `SDV_BUDGET_PASSES` (the first `amount` passes).
- Any prefix decodes: bytes or passes beyond those present are simply not used.
-
- Outputs, each optional (NULL when not wanted): `*mesh`, the zero isosurface as a new mesh;
- `*volume`, the distance volume as a new volume; `*stats`, what the decode used. The mesh
- and volume are the caller's to free; on any status but `SDV_OK` they are set to NULL.
- Before the header is complete this returns `SDV_NEED_MORE` and outputs nothing.
+/**
+ * Decodes the bytes present at resolution `level` (0 = full; see `sdv_info.levels`), limited
+ * by `budget`: `SDV_BUDGET_ALL`, `SDV_BUDGET_BYTES` (the first `amount` bytes of the file,
+ * at least `sdv_info.header_bytes`) or `SDV_BUDGET_PASSES` (the first `amount` passes).
+ * Any prefix decodes: bytes or passes beyond those present are simply not used.
+ *
+ * Outputs, each optional (NULL when not wanted): `*mesh`, the zero isosurface as a new mesh;
+ * `*volume`, the distance volume as a new volume; `*stats`, what the decode used. The mesh
+ * and volume are the caller's to free; on any status but `SDV_OK` they are set to NULL.
+ * Before the header is complete this returns `SDV_NEED_MORE` and outputs nothing.
  */
 enum sdv_status sdv_decoder_decode(struct sdv_decoder *dec,
                                    uint32_t budget,
@@ -410,37 +418,37 @@ enum sdv_status sdv_decoder_decode(struct sdv_decoder *dec,
                                    struct sdv_volume **volume,
                                    struct sdv_decode_stats *stats);
 
-/*
- Frees a decoder; NULL is allowed and does nothing.
+/**
+ * Frees a decoder; NULL is allowed and does nothing.
  */
 void sdv_decoder_free(struct sdv_decoder *dec);
 
-/*
- Writes the volume's grid to `*grid`.
+/**
+ * Writes the volume's grid to `*grid`.
  */
 enum sdv_status sdv_volume_grid(const struct sdv_volume *volume, struct sdv_grid *grid);
 
-/*
- Number of samples, `dims[0] * dims[1] * dims[2]`; 0 when `volume` is NULL.
+/**
+ * Number of samples, `dims[0] * dims[1] * dims[2]`; 0 when `volume` is NULL.
  */
 size_t sdv_volume_sample_count(const struct sdv_volume *volume);
 
-/*
- The signed distances, x fastest (sample `(i, j, k)` at `i + dims[0] * (j + dims[1] * k)`),
- negative inside, owned by the volume; NULL when `volume` is NULL.
+/**
+ * The signed distances, x fastest (sample `(i, j, k)` at `i + dims[0] * (j + dims[1] * k)`),
+ * negative inside, owned by the volume; NULL when `volume` is NULL.
  */
 const float *sdv_volume_samples(const struct sdv_volume *volume);
 
-/*
- The `iso` isosurface of the volume (below `iso` is inside) as a new mesh in `*out`, to free
- with `sdv_mesh_free`; `iso` 0 gives the surface `sdv_decoder_decode` returns.
+/**
+ * The `iso` isosurface of the volume (below `iso` is inside) as a new mesh in `*out`, to free
+ * with `sdv_mesh_free`; `iso` 0 gives the surface `sdv_decoder_decode` returns.
  */
 enum sdv_status sdv_volume_extract_mesh(const struct sdv_volume *volume,
                                         float iso,
                                         struct sdv_mesh **out);
 
-/*
- Frees a volume; NULL is allowed and does nothing.
+/**
+ * Frees a volume; NULL is allowed and does nothing.
  */
 void sdv_volume_free(struct sdv_volume *volume);
 

@@ -294,7 +294,7 @@ unsafe fn slice<'a, T>(ptr: *const T, len: usize, what: &str) -> R<&'a [T]> {
     if ptr.is_null() {
         return Err(null(what));
     }
-    if !(ptr as usize).is_multiple_of(std::mem::align_of::<T>()) {
+    if (ptr as usize) % std::mem::align_of::<T>() != 0 {
         return Err(fail(
             SDV_ERR_INVALID,
             format!(
@@ -509,36 +509,28 @@ pub unsafe extern "C" fn sdv_mesh_triangle_count(mesh: *const sdv_mesh) -> usize
 /// mesh has no vertices or is NULL.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_mesh_positions(mesh: *const sdv_mesh) -> *const f32 {
-    guard_value(
-        "sdv_mesh_positions",
-        std::ptr::null(),
-        || {
-            let m = &handle(mesh, "mesh")?.mesh;
-            Ok(if m.positions.is_empty() {
-                std::ptr::null()
-            } else {
-                m.positions.as_ptr().cast()
-            })
-        },
-    )
+    guard_value("sdv_mesh_positions", std::ptr::null(), || {
+        let m = &handle(mesh, "mesh")?.mesh;
+        Ok(if m.positions.is_empty() {
+            std::ptr::null()
+        } else {
+            m.positions.as_ptr().cast()
+        })
+    })
 }
 
 /// `3 * sdv_mesh_triangle_count(mesh)` vertex indices, three per triangle, counter-clockwise
 /// seen from outside, owned by the mesh; NULL when the mesh has no triangles or is NULL.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_mesh_indices(mesh: *const sdv_mesh) -> *const u32 {
-    guard_value(
-        "sdv_mesh_indices",
-        std::ptr::null(),
-        || {
-            let m = &handle(mesh, "mesh")?.mesh;
-            Ok(if m.triangles.is_empty() {
-                std::ptr::null()
-            } else {
-                m.triangles.as_ptr().cast()
-            })
-        },
-    )
+    guard_value("sdv_mesh_indices", std::ptr::null(), || {
+        let m = &handle(mesh, "mesh")?.mesh;
+        Ok(if m.triangles.is_empty() {
+            std::ptr::null()
+        } else {
+            m.triangles.as_ptr().cast()
+        })
+    })
 }
 
 /// Frees a mesh; NULL is allowed and does nothing.
@@ -718,19 +710,15 @@ pub unsafe extern "C" fn sdv_encode_volume(
 /// The buffer's bytes, owned by the buffer; NULL when `buf` is NULL.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_buffer_data(buf: *const sdv_buffer) -> *const u8 {
-    guard_value(
-        "sdv_buffer_data",
-        std::ptr::null(),
-        || Ok(handle(buf, "buf")?.bytes.as_ptr()),
-    )
+    guard_value("sdv_buffer_data", std::ptr::null(), || {
+        Ok(handle(buf, "buf")?.bytes.as_ptr())
+    })
 }
 
 /// The buffer's size in bytes; 0 when `buf` is NULL.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_buffer_size(buf: *const sdv_buffer) -> usize {
-    guard_value("sdv_buffer_size", 0, || {
-        Ok(handle(buf, "buf")?.bytes.len())
-    })
+    guard_value("sdv_buffer_size", 0, || Ok(handle(buf, "buf")?.bytes.len()))
 }
 
 /// Frees a buffer; NULL is allowed and does nothing.
@@ -901,7 +889,11 @@ pub unsafe extern "C" fn sdv_decoder_info(
         info.grid = grid_of(&d.grid());
         info.levels = d.levels() as u32;
         info.passes = d.passes().len() as u32;
-        info.passes_present = d.passes().iter().filter(|p| p.end as usize <= present).count() as u32;
+        info.passes_present = d
+            .passes()
+            .iter()
+            .filter(|p| p.end as usize <= present)
+            .count() as u32;
         info.header_bytes = d.payload_offset();
         info.file_bytes = file_bytes;
         info.complete = i32::from(!d.truncated());
@@ -971,10 +963,10 @@ pub unsafe extern "C" fn sdv_decoder_decode(
                 grid: grid_of(&decoded.volume.grid),
             };
         }
-        if let (Some(out), Some(m)) = (mesh.as_deref_mut(), m) {
+        if let (Some(out), Some(m)) = (mesh, m) {
             *out = boxed(sdv_mesh { mesh: m });
         }
-        if let Some(out) = volume.as_deref_mut() {
+        if let Some(out) = volume {
             *out = boxed(sdv_volume {
                 vol: decoded.volume,
             });
@@ -1020,11 +1012,9 @@ pub unsafe extern "C" fn sdv_volume_sample_count(volume: *const sdv_volume) -> u
 /// negative inside, owned by the volume; NULL when `volume` is NULL.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_volume_samples(volume: *const sdv_volume) -> *const f32 {
-    guard_value(
-        "sdv_volume_samples",
-        std::ptr::null(),
-        || Ok(handle(volume, "volume")?.vol.data.as_ptr()),
-    )
+    guard_value("sdv_volume_samples", std::ptr::null(), || {
+        Ok(handle(volume, "volume")?.vol.data.as_ptr())
+    })
 }
 
 /// The `iso` isosurface of the volume (below `iso` is inside) as a new mesh in `*out`, to free
@@ -1049,5 +1039,95 @@ pub unsafe extern "C" fn sdv_volume_extract_mesh(
 pub unsafe extern "C" fn sdv_volume_free(volume: *mut sdv_volume) {
     if !volume.is_null() {
         let _ = catch_unwind(AssertUnwindSafe(|| drop(Box::from_raw(volume))));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn last_error() -> String {
+        unsafe { CStr::from_ptr(sdv_last_error()) }
+            .to_string_lossy()
+            .into_owned()
+    }
+
+    #[test]
+    fn a_panic_becomes_a_status_and_a_message() {
+        let st = guard("sdv_test", || panic!("boom {}", 7));
+        assert_eq!(st, SDV_ERR_INTERNAL);
+        assert!(
+            last_error().contains("sdv_test: internal error"),
+            "{}",
+            last_error()
+        );
+        assert!(last_error().contains("boom 7"));
+        assert_eq!(guard_value("sdv_test", 5usize, || panic!("x")), 5);
+    }
+
+    #[test]
+    fn failures_set_the_message_and_successes_keep_it() {
+        let st = guard("sdv_a", || Err(fail(SDV_ERR_INVALID, "bad\0thing")));
+        assert_eq!(st, SDV_ERR_INVALID);
+        assert_eq!(last_error(), "sdv_a: bad\\0thing");
+        assert_eq!(guard("sdv_b", || Ok(SDV_OK)), SDV_OK);
+        assert_eq!(last_error(), "sdv_a: bad\\0thing");
+    }
+
+    #[test]
+    fn abi_versions() {
+        assert!(check_abi(SDV_ABI_VERSION).is_ok());
+        assert!(check_abi(SDV_ABI_VERSION & !0xff).is_ok());
+        for bad in [0, SDV_ABI_VERSION + 1, SDV_ABI_VERSION + 0x100, u32::MAX] {
+            assert_eq!(check_abi(bad).err().map(|f| f.status), Some(SDV_ERR_ABI));
+        }
+    }
+
+    #[test]
+    fn slices_are_checked() {
+        let v = [1.0f32, 2.0, 3.0];
+        unsafe {
+            assert_eq!(slice(v.as_ptr(), 3, "v").ok().unwrap(), &v);
+            assert!(slice::<f32>(std::ptr::null(), 0, "v")
+                .ok()
+                .unwrap()
+                .is_empty());
+            assert_eq!(
+                slice::<f32>(std::ptr::null(), 1, "v").err().unwrap().status,
+                SDV_ERR_NULL
+            );
+            let odd = (v.as_ptr() as *const u8).add(1) as *const f32;
+            assert_eq!(slice(odd, 1, "v").err().unwrap().status, SDV_ERR_INVALID);
+            assert_eq!(
+                slice(v.as_ptr(), usize::MAX / 2, "v").err().unwrap().status,
+                SDV_ERR_TOO_LARGE
+            );
+        }
+    }
+
+    #[test]
+    fn parallel_runs_on_one_or_many_threads() {
+        use rayon::prelude::*;
+        let sum = |n: u64| parallel(move || (0..n).into_par_iter().sum::<u64>());
+        assert_eq!(sum(1000), 499500);
+        assert_eq!(parallel(rayon::current_num_threads), 1);
+        sdv_set_threads(3);
+        assert_eq!(sum(1000), 499500);
+        assert_eq!(parallel(rayon::current_num_threads), 3);
+        sdv_set_threads(1);
+    }
+
+    #[test]
+    fn status_names_match_the_enum() {
+        for s in [
+            SDV_OK,
+            SDV_NEED_MORE,
+            SDV_ERR_NULL,
+            SDV_ERR_INTERNAL,
+            SDV_ERR_TRUNCATED,
+        ] {
+            let name = unsafe { CStr::from_ptr(sdv_status_name(s as i32)) };
+            assert_eq!(name.to_str().unwrap(), format!("{s:?}"));
+        }
     }
 }
