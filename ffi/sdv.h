@@ -153,7 +153,8 @@ typedef struct sdv_encode_options {
    */
   double cell;
   /**
-   * Largest file size in bytes: the payload is cut to fit; 0 for no limit. Default 0.
+   * Largest file size in bytes: the payload is cut to fit; 0 for no limit. Default 0. A
+   * limit below the size of the file's headers (about 1 KB) is `SDV_ERR_INVALID`.
    */
   size_t max_bytes;
   /**
@@ -199,9 +200,12 @@ typedef struct sdv_info {
    */
   uint32_t levels;
   /**
-   * Coding passes in the file's index, and how many of them are wholly present.
+   * Coding passes in the file's index (a budget of this many passes decodes everything).
    */
   uint32_t passes;
+  /**
+   * Passes whose bytes are all present.
+   */
   uint32_t passes_present;
   /**
    * Bytes before the payload: the smallest byte budget.
@@ -331,7 +335,9 @@ enum sdv_status sdv_encode_options_init(uint32_t abi_version, struct sdv_encode_
  * Encodes a triangle mesh: `positions` holds `3 * vertex_count` floats (x y z per vertex),
  * `indices` `3 * triangle_count` vertex indices. `opts` may be NULL for the defaults. On
  * success `*out` is a new buffer holding the `.sdv` file, to free with `sdv_buffer_free`; on
- * failure NULL. The arrays are only read during the call.
+ * failure NULL. The arrays are only read during the call. Fails with `SDV_ERR_INVALID` for no
+ * triangles, an index out of range, a non-finite coordinate, all vertices in one point or a
+ * bad option, and `SDV_ERR_TOO_LARGE` for a grid beyond the memory available.
  */
 enum sdv_status sdv_encode(uint32_t abi_version,
                            const float *positions,
@@ -378,7 +384,10 @@ enum sdv_status sdv_decoder_new(uint32_t abi_version, struct sdv_decoder **out);
 /**
  * Opens a whole `.sdv` file or any prefix of one that reaches the payload (a shorter one gives
  * `SDV_ERR_TRUNCATED`). The bytes are copied. On success `*out` is a new decoder, to free with
- * `sdv_decoder_free` (more bytes may still be appended); on failure NULL.
+ * `sdv_decoder_free` (more bytes may still be appended); on failure NULL. A corrupt file
+ * (bad signature, a checksum mismatch, a malformed header, bytes after the last chunk) is
+ * `SDV_ERR_INVALID`; a newer format version or an unknown required chunk
+ * `SDV_ERR_NOT_SUPPORTED`.
  */
 enum sdv_status sdv_decoder_open(uint32_t abi_version,
                                  const uint8_t *data,
@@ -403,7 +412,11 @@ enum sdv_status sdv_decoder_info(struct sdv_decoder *dec, struct sdv_info *info)
  * Decodes the bytes present at resolution `level` (0 = full; see `sdv_info.levels`), limited
  * by `budget`: `SDV_BUDGET_ALL`, `SDV_BUDGET_BYTES` (the first `amount` bytes of the file,
  * at least `sdv_info.header_bytes`) or `SDV_BUDGET_PASSES` (the first `amount` passes).
- * Any prefix decodes: bytes or passes beyond those present are simply not used.
+ * Any prefix decodes: bytes or passes beyond those present are simply not used, and the
+ * payload's checksum can only be verified once the whole file is present. The mesh is in the
+ * units of the encoded mesh; it may have no triangles when very few payload bytes are used.
+ * `level` beyond `sdv_info.levels`, a byte budget below `sdv_info.header_bytes` or an unknown
+ * `budget` is `SDV_ERR_INVALID`.
  *
  * Outputs, each optional (NULL when not wanted): `*mesh`, the zero isosurface as a new mesh;
  * `*volume`, the distance volume as a new volume; `*stats`, what the decode used. The mesh

@@ -1,4 +1,4 @@
-/* Encode a mesh, keep the first half of the file, decode that to a mesh. */
+/* Encode a mesh, keep the first half of the file, decode that (the README's program). */
 #include <sdv.h>
 #include <stdio.h>
 
@@ -17,15 +17,8 @@ int main(int argc, char **argv) {
                                 sdv_buffer_size(file) / 2, &dec) == SDV_OK;
     ok = ok && sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, &out, NULL, NULL) == SDV_OK;
     ok = ok && sdv_mesh_write_file(out, argv[2]) == SDV_OK;
-    if (ok) {
-        printf("%u bytes of %u: %u triangles\n", (unsigned)sdv_buffer_size(file) / 2,
-               (unsigned)sdv_buffer_size(file), (unsigned)sdv_mesh_triangle_count(out));
-    } else {
-        fprintf(stderr, "usage: minimal IN_MESH OUT.ply\nerror: %s\n", sdv_last_error());
-    }
-    sdv_mesh_free(out);
-    sdv_decoder_free(dec);
-    sdv_buffer_free(file);
-    sdv_mesh_free(in);
+    if (ok) printf("%u triangles\n", (unsigned)sdv_mesh_triangle_count(out));
+    else fprintf(stderr, "usage: minimal IN_MESH OUT.ply (%s)\n", sdv_last_error());
+    sdv_mesh_free(out); sdv_decoder_free(dec); sdv_buffer_free(file); sdv_mesh_free(in);
     return ok ? 0 : 1;
 }

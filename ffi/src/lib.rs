@@ -110,7 +110,8 @@ pub struct sdv_encode_options {
     pub resolution: u32,
     /// Cell width in the mesh's units, used when `resolution` is 0. Default 0.
     pub cell: f64,
-    /// Largest file size in bytes: the payload is cut to fit; 0 for no limit. Default 0.
+    /// Largest file size in bytes: the payload is cut to fit; 0 for no limit. Default 0. A
+    /// limit below the size of the file's headers (about 1 KB) is `SDV_ERR_INVALID`.
     pub max_bytes: usize,
     /// `SDV_SIGN_PSEUDONORMAL` (default) or `SDV_SIGN_PAPER`.
     pub sign: u32,
@@ -129,8 +130,9 @@ pub struct sdv_info {
     /// The coarsest level: levels 0 (full) to `levels` may be decoded; level `l` has cell
     /// `grid.cell * 2^l`.
     pub levels: u32,
-    /// Coding passes in the file's index, and how many of them are wholly present.
+    /// Coding passes in the file's index (a budget of this many passes decodes everything).
     pub passes: u32,
+    /// Passes whose bytes are all present.
     pub passes_present: u32,
     /// Bytes before the payload: the smallest byte budget.
     pub header_bytes: usize,
@@ -612,7 +614,9 @@ unsafe fn options_arg(opts: *const sdv_encode_options) -> R<EncodeOptions> {
 /// Encodes a triangle mesh: `positions` holds `3 * vertex_count` floats (x y z per vertex),
 /// `indices` `3 * triangle_count` vertex indices. `opts` may be NULL for the defaults. On
 /// success `*out` is a new buffer holding the `.sdv` file, to free with `sdv_buffer_free`; on
-/// failure NULL. The arrays are only read during the call.
+/// failure NULL. The arrays are only read during the call. Fails with `SDV_ERR_INVALID` for no
+/// triangles, an index out of range, a non-finite coordinate, all vertices in one point or a
+/// bad option, and `SDV_ERR_TOO_LARGE` for a grid beyond the memory available.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_encode(
     abi_version: u32,
@@ -823,7 +827,10 @@ pub unsafe extern "C" fn sdv_decoder_new(
 
 /// Opens a whole `.sdv` file or any prefix of one that reaches the payload (a shorter one gives
 /// `SDV_ERR_TRUNCATED`). The bytes are copied. On success `*out` is a new decoder, to free with
-/// `sdv_decoder_free` (more bytes may still be appended); on failure NULL.
+/// `sdv_decoder_free` (more bytes may still be appended); on failure NULL. A corrupt file
+/// (bad signature, a checksum mismatch, a malformed header, bytes after the last chunk) is
+/// `SDV_ERR_INVALID`; a newer format version or an unknown required chunk
+/// `SDV_ERR_NOT_SUPPORTED`.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_decoder_open(
     abi_version: u32,
@@ -904,7 +911,11 @@ pub unsafe extern "C" fn sdv_decoder_info(
 /// Decodes the bytes present at resolution `level` (0 = full; see `sdv_info.levels`), limited
 /// by `budget`: `SDV_BUDGET_ALL`, `SDV_BUDGET_BYTES` (the first `amount` bytes of the file,
 /// at least `sdv_info.header_bytes`) or `SDV_BUDGET_PASSES` (the first `amount` passes).
-/// Any prefix decodes: bytes or passes beyond those present are simply not used.
+/// Any prefix decodes: bytes or passes beyond those present are simply not used, and the
+/// payload's checksum can only be verified once the whole file is present. The mesh is in the
+/// units of the encoded mesh; it may have no triangles when very few payload bytes are used.
+/// `level` beyond `sdv_info.levels`, a byte budget below `sdv_info.header_bytes` or an unknown
+/// `budget` is `SDV_ERR_INVALID`.
 ///
 /// Outputs, each optional (NULL when not wanted): `*mesh`, the zero isosurface as a new mesh;
 /// `*volume`, the distance volume as a new volume; `*stats`, what the decode used. The mesh

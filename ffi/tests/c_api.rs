@@ -205,7 +205,7 @@ fn c_programs_pass_under_valgrind() {
     }
     let half = scratch.join("half.ply");
     let out = run(Command::new(scratch.join("minimal")).arg(&mesh).arg(&half));
-    assert!(words(&out).contains(&"triangles".to_string()));
+    assert!(words(&out).contains(&"triangles".to_string()), "{out:?}");
     assert!(std::fs::metadata(&half).unwrap().len() > 1000);
     run(Command::new(scratch.join("progressive"))
         .arg(&mesh)
