@@ -268,8 +268,9 @@ uint32_t sdv_abi_version(void);
 
 /**
  * The message of the most recent failure (or `SDV_NEED_MORE`) on the calling thread, or ""
- * if there was none. Calls that succeed leave it unchanged. The string is owned by the library
- * and valid until the next failing call on this thread; never NULL.
+ * if there was none; never NULL. Calls that succeed leave it unchanged. The buffer is owned by
+ * the library and stays valid while the calling thread lives; the next failing call on this
+ * thread overwrites it in place (messages longer than 1023 bytes are cut).
  */
 const char *sdv_last_error(void);
 

@@ -10,8 +10,8 @@ use libsdv::coder::Entropy;
 use libsdv::distance::SignMethod;
 use libsdv::volume::Sizing;
 use libsdv::{Error, Grid, Mesh, Volume};
-use std::cell::RefCell;
-use std::ffi::{c_char, CStr, CString};
+use std::cell::Cell;
+use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -188,17 +188,24 @@ impl From<Error> for Fail {
     }
 }
 
+/// Bytes of the per-thread message buffer, its terminating NUL included.
+const ERROR_CAP: usize = 1024;
+
 thread_local! {
-    static LAST_ERROR: RefCell<CString> = RefCell::new(CString::default());
+    /// The last message, NUL-terminated, overwritten in place: a pointer that
+    /// [`sdv_last_error`] handed out never dangles while its thread lives.
+    static LAST_ERROR: Cell<[u8; ERROR_CAP]> = const { Cell::new([0; ERROR_CAP]) };
 }
 
 fn set_error(msg: &str) {
-    let c = CString::new(msg.replace('\0', "\\0")).unwrap_or_default();
-    let _ = LAST_ERROR.try_with(|e| {
-        if let Ok(mut e) = e.try_borrow_mut() {
-            *e = c;
-        }
-    });
+    let msg = msg.replace('\0', "\\0");
+    let mut cut = msg.len().min(ERROR_CAP - 1);
+    while !msg.is_char_boundary(cut) {
+        cut -= 1;
+    }
+    let mut buf = [0u8; ERROR_CAP];
+    buf[..cut].copy_from_slice(&msg.as_bytes()[..cut]);
+    let _ = LAST_ERROR.try_with(|e| e.set(buf));
 }
 
 fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
@@ -410,20 +417,16 @@ pub extern "C" fn sdv_abi_version() -> u32 {
 }
 
 /// The message of the most recent failure (or `SDV_NEED_MORE`) on the calling thread, or ""
-/// if there was none. Calls that succeed leave it unchanged. The string is owned by the library
-/// and valid until the next failing call on this thread; never NULL.
+/// if there was none; never NULL. Calls that succeed leave it unchanged. The buffer is owned by
+/// the library and stays valid while the calling thread lives; the next failing call on this
+/// thread overwrites it in place (messages longer than 1023 bytes are cut).
 #[no_mangle]
 pub extern "C" fn sdv_last_error() -> *const c_char {
     static EMPTY: &CStr = c"";
-    catch_unwind(|| {
-        LAST_ERROR
-            .try_with(|e| e.try_borrow().map(|s| s.as_ptr()).ok())
-            .ok()
-            .flatten()
-    })
-    .ok()
-    .flatten()
-    .unwrap_or(EMPTY.as_ptr())
+    catch_unwind(|| LAST_ERROR.try_with(|e| e.as_ptr() as *const c_char).ok())
+        .ok()
+        .flatten()
+        .unwrap_or(EMPTY.as_ptr())
 }
 
 /// A short static name for `status`, such as "SDV_ERR_INVALID"; never NULL.
@@ -1083,6 +1086,14 @@ mod tests {
         assert_eq!(last_error(), "sdv_a: bad\\0thing");
         assert_eq!(guard("sdv_b", || Ok(SDV_OK)), SDV_OK);
         assert_eq!(last_error(), "sdv_a: bad\\0thing");
+        let p = sdv_last_error();
+        guard("sdv_c", || Err(fail(SDV_ERR_INVALID, "é".repeat(2000))));
+        assert_eq!(p, sdv_last_error(), "the buffer is overwritten in place");
+        let e = last_error();
+        assert!(
+            e.len() <= ERROR_CAP - 1 && e.len() > 1000 && e.ends_with('é'),
+            "{e}"
+        );
     }
 
     #[test]

@@ -147,6 +147,13 @@ static void test_null_arguments(void) {
     sdv_volume_free(NULL);
     sdv_decoder_free(NULL);
     CHECK(sdv_last_error() != NULL);
+    {
+        /* The message buffer is overwritten in place, never freed: an old pointer stays valid
+         * (as when a printf's arguments are evaluated in either order). */
+        const char *before = sdv_last_error();
+        CHECK_STATUS(sdv_decoder_append(NULL, NULL, 0), SDV_ERR_NULL);
+        CHECK(before == sdv_last_error() && strstr(before, "dec is NULL") != NULL);
+    }
 }
 
 static void test_bad_options(const sdv_mesh *mesh) {
