@@ -1091,7 +1091,7 @@ mod tests {
         assert_eq!(p, sdv_last_error(), "the buffer is overwritten in place");
         let e = last_error();
         assert!(
-            e.len() <= ERROR_CAP - 1 && e.len() > 1000 && e.ends_with('é'),
+            e.len() < ERROR_CAP && e.len() > 1000 && e.ends_with('é'),
             "{e}"
         );
     }
