@@ -7,12 +7,15 @@
 pub mod exact;
 pub mod propagate;
 pub mod sign;
+pub mod winding;
 pub mod zero_set;
 
+use crate::mesh::repair::{self, RepairReport};
 use crate::{Grid, Mesh, Result, Volume};
 use std::time::{Duration, Instant};
 
 pub use sign::SignMethod;
+pub use winding::FastWinding;
 
 /// Per-sample state shared by the zero set and the propagation.
 ///
@@ -101,15 +104,178 @@ pub struct DistanceStats {
     pub flipped: bool,
     pub time_zero_set: Duration,
     pub time_propagation: Duration,
+    /// The rule that signed the volume (for [`Signing::Auto`], the one it chose).
+    pub signing: Signing,
+    /// Why [`Signing::Auto`] chose it.
+    pub auto_reason: Option<String>,
+    /// What repair changed, when the mesh was repaired first.
+    pub repair: Option<RepairReport>,
+    /// Winding-number evaluations: the zero set, plus every sample of a region whose zero-set
+    /// samples disagree (a region that reaches through a hole).
+    pub winding_evaluations: usize,
+    /// Time spent on winding numbers and on repair.
+    pub time_winding: Duration,
+    pub time_repair: Duration,
 }
 
-/// The signed-distance volume of `mesh` on `grid` (paper IV.A and IV.C).
+/// Every sign rule of the distance transform. [`SignMethod`] names the two the format's codec
+/// maps today; this adds winding numbers, unsigned distances and the automatic choice.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Signing {
+    /// Check the (repaired) mesh: pseudonormals when it is closed, edge-manifold, consistently
+    /// oriented and its components' boxes do not overlap (where they are exact); winding
+    /// numbers otherwise.
+    Auto,
+    /// [`SignMethod::Pseudonormal`].
+    #[default]
+    Pseudonormal,
+    /// [`SignMethod::Paper`].
+    Paper,
+    /// Generalised winding numbers: inside where `|w| > ½` (robust to holes, soups, seams,
+    /// overlapping and nested shells).
+    Winding,
+    /// No sign: every sample stores its distance to the surface, `≥ 0`. For single sheets
+    /// that have no inside; the surface is then the `iso = ε > 0` level set, a thin shell of
+    /// thickness `2ε` around the sheet (decode with `--iso`).
+    Unsigned,
+}
+
+impl Signing {
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Signing::Auto => "auto",
+            Signing::Pseudonormal => "pseudonormal",
+            Signing::Paper => "paper",
+            Signing::Winding => "winding",
+            Signing::Unsigned => "unsigned",
+        }
+    }
+
+    /// The format-facing method, when it has one.
+    pub fn method(self) -> Option<SignMethod> {
+        match self {
+            Signing::Pseudonormal => Some(SignMethod::Pseudonormal),
+            Signing::Paper => Some(SignMethod::Paper),
+            _ => None,
+        }
+    }
+}
+
+impl From<SignMethod> for Signing {
+    fn from(m: SignMethod) -> Signing {
+        match m {
+            SignMethod::Pseudonormal => Signing::Pseudonormal,
+            SignMethod::Paper => Signing::Paper,
+        }
+    }
+}
+
+/// Options of [`mesh_distance_with`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SignOptions {
+    pub signing: Signing,
+    /// Repair a copy of the mesh first ([`repair::repair`]); distances are unchanged by it.
+    pub repair: bool,
+}
+
+impl Default for SignOptions {
+    /// Automatic choice, after repair.
+    fn default() -> Self {
+        SignOptions {
+            signing: Signing::Auto,
+            repair: true,
+        }
+    }
+}
+
+/// The rule [`Signing::Auto`] picks for `mesh` (taken as it is; repair it first), and why.
+pub fn choose_signing(mesh: &Mesh) -> (Signing, String) {
+    let t = crate::surface::topology(mesh);
+    if !t.is_watertight() {
+        return (
+            Signing::Winding,
+            format!(
+                "not closed and consistently oriented: {} boundary, {} non-manifold, {} misoriented edges",
+                t.boundary_edges, t.nonmanifold_edges, t.misoriented_edges
+            ),
+        );
+    }
+    if t.components > 1 && repair::any_boxes_overlap(&repair::component_boxes(mesh)) {
+        return (
+            Signing::Winding,
+            format!(
+                "closed, but {} components whose boxes overlap (nested or intersecting shells)",
+                t.components
+            ),
+        );
+    }
+    (
+        Signing::Pseudonormal,
+        format!(
+            "closed, edge-manifold, consistently oriented, {} separate component{}",
+            t.components,
+            if t.components == 1 { "" } else { "s" }
+        ),
+    )
+}
+
+/// The signed-distance volume of `mesh` on `grid` (paper IV.A and IV.C), signed by `opts.sign`,
+/// without repair.
 pub fn mesh_distance(
     mesh: &Mesh,
     grid: &Grid,
     opts: &DistanceOptions,
 ) -> Result<(Volume<f32>, DistanceStats)> {
+    mesh_distance_with(
+        mesh,
+        grid,
+        &SignOptions {
+            signing: opts.sign.into(),
+            repair: false,
+        },
+    )
+}
+
+/// The distance volume of `mesh` on `grid` with any sign rule, after repairing a copy of the
+/// mesh when asked. Pseudonormal and paper signing are exactly [`mesh_distance`]'s. Winding
+/// numbers sign the zero set (fast hierarchical evaluation), then regions as for pseudonormals;
+/// a region whose zero-set samples disagree (it reaches through a hole) is signed sample by
+/// sample instead.
+pub fn mesh_distance_with(
+    mesh: &Mesh,
+    grid: &Grid,
+    opts: &SignOptions,
+) -> Result<(Volume<f32>, DistanceStats)> {
     mesh.validate("mesh")?;
+    let t0 = Instant::now();
+    let mut repaired = None;
+    let mut repair_report = None;
+    if opts.repair {
+        let mut m = mesh.clone();
+        repair_report = Some(repair::repair(&mut m));
+        m.validate("mesh after repair (every triangle was degenerate)")?;
+        repaired = Some(m);
+    }
+    let mesh = repaired.as_ref().unwrap_or(mesh);
+    let time_repair = t0.elapsed();
+    let (signing, auto_reason) = match opts.signing {
+        Signing::Auto => {
+            let (s, why) = choose_signing(mesh);
+            (s, Some(why))
+        }
+        s => (s, None),
+    };
+    let (vol, mut stats) = transform(mesh, grid, signing)?;
+    stats.signing = signing;
+    stats.auto_reason = auto_reason;
+    stats.repair = repair_report;
+    stats.time_repair = time_repair;
+    Ok((vol, stats))
+}
+
+/// The transform proper, for a rule other than `Auto`.
+fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>, DistanceStats)> {
     if mesh.triangles.len() > sign::MAX_TRIANGLES {
         return Err(crate::Error::TooLarge(format!(
             "mesh has {} triangles; at most {} are supported",
@@ -121,7 +287,8 @@ pub fn mesh_distance(
     let mut stats = DistanceStats::default();
 
     let t0 = Instant::now();
-    let signs = sign::SignRule::new(mesh, opts.sign);
+    let method = signing.method().unwrap_or(SignMethod::Pseudonormal);
+    let signs = sign::SignRule::new(mesh, method);
     let queue = zero_set::initialise(mesh, &signs, &mut field);
     stats.zero_set = queue.len();
     let band = queue.clone();
@@ -130,18 +297,30 @@ pub fn mesh_distance(
 
     let t1 = Instant::now();
     stats.updates = propagate::propagate(&mut field, queue);
-    match opts.sign {
-        SignMethod::Paper => stats.resolved_by_majority = propagate::resolve_signs(&mut field),
-        SignMethod::Pseudonormal => {
+    let mut winding_sign = false;
+    match signing {
+        Signing::Paper => stats.resolved_by_majority = propagate::resolve_signs(&mut field),
+        Signing::Pseudonormal | Signing::Auto => {
             signs.sign_from_features(mesh, &mut field, &band);
             stats.resolved_by_majority = propagate::sign_regions(&mut field, &band);
         }
+        Signing::Winding => {
+            let t2 = Instant::now();
+            let tree = FastWinding::new(mesh)?;
+            let (regions, evaluated) = winding::sign_field(&tree, &mut field, &band);
+            stats.resolved_by_majority = regions;
+            stats.winding_evaluations = evaluated;
+            stats.time_winding = t2.elapsed();
+            winding_sign = true;
+        }
+        Signing::Unsigned => field.sign.iter_mut().for_each(|s| *s = 1),
     }
     stats.time_propagation = t1.elapsed();
     let outside_zero_set = (grid.len() - stats.zero_set).max(1);
     stats.updates_per_sample = stats.updates as f64 / outside_zero_set as f64;
 
-    if signs.inward() {
+    // Winding numbers are orientation-free (inside where |w| > 1/2); unsigned has no sign.
+    if signs.inward() && !winding_sign && signing != Signing::Unsigned {
         stats.flipped = true;
         for s in &mut field.sign {
             *s = -*s;

@@ -90,6 +90,7 @@ mod gltf;
 mod obj;
 mod off;
 mod ply;
+pub mod repair;
 mod stl;
 
 use std::io::{Read, Write};
