@@ -113,6 +113,9 @@ pub struct DistanceStats {
     /// Winding-number evaluations: the zero set, plus every sample of a region whose zero-set
     /// samples disagree (a region that reaches through a hole).
     pub winding_evaluations: usize,
+    /// Triangles left out of the distance because winding numbers put both their sides inside
+    /// (or both outside): they do not bound the solid.
+    pub internal_dropped: usize,
     /// Time spent on winding numbers and on repair.
     pub time_winding: Duration,
     pub time_repair: Duration,
@@ -284,8 +287,26 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
         )));
     }
     let mut field = Field::new(*grid)?;
-    let mut stats = DistanceStats::default();
 
+    // Winding numbers: the tree over the whole mesh signs; the distance is to the faces that
+    // bound the solid {|w| > 1/2}, so surfaces inside it (overlaps, a shell in a shell) leave
+    // no near-zero trough that the codec could break into spurious pieces.
+    let mut stats = DistanceStats::default();
+    let mut tree = None;
+    let trimmed;
+    let mut mesh = mesh;
+    if signing == Signing::Winding {
+        let t = Instant::now();
+        let fast = FastWinding::new(mesh)?;
+        let (m, dropped) = winding::boundary_faces(&fast, mesh);
+        stats.internal_dropped = dropped;
+        if dropped > 0 && !m.triangles.is_empty() {
+            trimmed = m;
+            mesh = &trimmed;
+        }
+        tree = Some(fast);
+        stats.time_winding = t.elapsed();
+    }
     let t0 = Instant::now();
     let method = signing.method().unwrap_or(SignMethod::Pseudonormal);
     let signs = sign::SignRule::new(mesh, method);
@@ -306,11 +327,11 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
         }
         Signing::Winding => {
             let t2 = Instant::now();
-            let tree = FastWinding::new(mesh)?;
-            let (regions, evaluated) = winding::sign_field(&tree, &mut field, &band);
+            let tree = tree.as_ref().expect("built for winding numbers");
+            let (regions, evaluated) = winding::sign_field(tree, &mut field, &band);
             stats.resolved_by_majority = regions;
             stats.winding_evaluations = evaluated;
-            stats.time_winding = t2.elapsed();
+            stats.time_winding += t2.elapsed();
             winding_sign = true;
         }
         Signing::Unsigned => field.sign.iter_mut().for_each(|s| *s = 1),

@@ -171,6 +171,45 @@ impl FastWinding {
     }
 }
 
+/// The faces of `mesh` that bound the solid `{|w| > ½}`: a face whose two sides (its centroid
+/// moved by a thousandth of its size along ± its normal) are both inside, or both outside, is
+/// left out. Returns the kept mesh (same positions) and how many faces were left out.
+pub fn boundary_faces(tree: &FastWinding, mesh: &Mesh) -> (Mesh, usize) {
+    use rayon::prelude::*;
+    let keep: Vec<bool> = mesh
+        .triangles
+        .par_iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|v| widen(mesh.positions[v as usize]));
+            let n = cross(sub(b, a), sub(c, a));
+            let len = norm(n);
+            if len == 0.0 {
+                return true;
+            }
+            let eps = 1e-3 * len.sqrt() / len;
+            let g = [0, 1, 2].map(|k| (a[k] + b[k] + c[k]) / 3.0);
+            let front = [0, 1, 2].map(|k| g[k] + eps * n[k]);
+            let back = [0, 1, 2].map(|k| g[k] - eps * n[k]);
+            (tree.winding_number(front).abs() > 0.5) != (tree.winding_number(back).abs() > 0.5)
+        })
+        .collect();
+    let triangles: Vec<[u32; 3]> = mesh
+        .triangles
+        .iter()
+        .zip(&keep)
+        .filter(|(_, &k)| k)
+        .map(|(t, _)| *t)
+        .collect();
+    let dropped = mesh.triangles.len() - triangles.len();
+    (
+        Mesh {
+            positions: mesh.positions.clone(),
+            triangles,
+        },
+        dropped,
+    )
+}
+
 /// A zero-set sample whose `| |w| − ½ |` is below this is not trusted to vote for its region.
 const CONFIDENT: f64 = 0.25;
 
@@ -302,12 +341,8 @@ mod tests {
     fn open_mesh_gives_fractional_values() {
         // A hemisphere: the upper half of an icosphere.
         let mut m = icosphere(4, 1.0);
-        m.triangles.retain(|t| {
-            t.iter()
-                .map(|&v| m.positions[v as usize][2])
-                .sum::<f32>()
-                > 0.0
-        });
+        m.triangles
+            .retain(|t| t.iter().map(|&v| m.positions[v as usize][2]).sum::<f32>() > 0.0);
         check(&m, 3, 0.1);
         let fast = FastWinding::new(&m).unwrap();
         let w = fast.winding_number([0.0, 0.0, 0.3]);

@@ -22,7 +22,8 @@ pub struct RepairReport {
     /// larger part of its area).
     pub faces_reoriented: usize,
     /// Pieces flipped as a whole to face outward (or, for a nested piece, to keep its
-    /// orientation relative to the piece around it).
+    /// orientation relative to the piece around it). Only a piece that is a whole connected
+    /// component is turned; one joined to others through non-manifold edges is kept.
     pub pieces_flipped: usize,
     /// Triangles in the flipped pieces.
     pub faces_in_flipped_pieces: usize,
@@ -58,11 +59,7 @@ impl std::fmt::Display for RepairReport {
             self.faces_in_flipped_pieces
         )?;
         if self.orientation_conflicts > 0 {
-            write!(
-                f,
-                "; {} edges non-orientable",
-                self.orientation_conflicts
-            )?;
+            write!(f, "; {} edges non-orientable", self.orientation_conflicts)?;
         }
         if self.nonmanifold_edges > 0 {
             write!(f, "; {} non-manifold edges kept", self.nonmanifold_edges)?;
@@ -209,6 +206,9 @@ pub fn repair(mesh: &mut Mesh) -> RepairReport {
             .total_cmp(&info[a].volume.abs())
             .then(a.cmp(&b))
     });
+    // Only a piece that is a whole vertex-connected component is turned by its volume: pieces
+    // joined to others through non-manifold edges keep the orientation they were given.
+    let whole = whole_components(mesh, &pieces);
     let mut trees: Vec<Option<FastWinding>> = vec![None; pieces.len()];
     let mut flip_piece = vec![false; pieces.len()];
     let mut done: Vec<usize> = Vec::new();
@@ -238,7 +238,7 @@ pub fn repair(mesh: &mut Mesh) -> RepairReport {
         }
         flip_piece[p] = match container {
             Some(c) => flip_piece[c],
-            None => info[p].volume < 0.0,
+            None => whole[p] && info[p].volume < 0.0,
         };
         done.push(p);
     }
@@ -253,6 +253,39 @@ pub fn repair(mesh: &mut Mesh) -> RepairReport {
         }
     }
     report
+}
+
+/// For each piece, whether it is all of its vertex-connected component.
+fn whole_components(mesh: &Mesh, pieces: &[Vec<u32>]) -> Vec<bool> {
+    let n = mesh.positions.len();
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    for t in &mesh.triangles {
+        for k in 0..2 {
+            let (a, b) = (find(&mut parent, t[k]), find(&mut parent, t[k + 1]));
+            parent[a.max(b) as usize] = a.min(b);
+        }
+    }
+    let mut count = vec![0usize; n];
+    for t in &mesh.triangles {
+        count[find(&mut parent, t[0]) as usize] += 1;
+    }
+    pieces
+        .iter()
+        .map(|p| {
+            let root = find(&mut parent, mesh.triangles[p[0] as usize][0]);
+            count[root as usize] == p.len()
+        })
+        .collect()
+}
+
+/// Union-find root with path halving.
+fn find(parent: &mut [u32], mut a: u32) -> u32 {
+    while parent[a as usize] != a {
+        let up = parent[parent[a as usize] as usize];
+        parent[a as usize] = up;
+        a = up;
+    }
+    a
 }
 
 struct PieceInfo {
@@ -280,7 +313,8 @@ fn piece_info(mesh: &Mesh, members: &[u32]) -> PieceInfo {
     let mut volume = 0.0;
     let mut best = (-1.0, centre);
     for &t in members {
-        let [a, b, c] = mesh.triangles[t as usize].map(|v| sub(widen(mesh.positions[v as usize]), centre));
+        let [a, b, c] =
+            mesh.triangles[t as usize].map(|v| sub(widen(mesh.positions[v as usize]), centre));
         volume += dot(a, cross(b, c)) / 6.0;
         let area = norm(cross(sub(b, a), sub(c, a)));
         if area > best.0 {
@@ -305,14 +339,6 @@ fn inside_box(p: V3, info: &PieceInfo) -> bool {
 pub fn component_boxes(mesh: &Mesh) -> Vec<(V3, V3)> {
     let n = mesh.positions.len();
     let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn find(parent: &mut [u32], mut a: u32) -> u32 {
-        while parent[a as usize] != a {
-            let up = parent[parent[a as usize] as usize];
-            parent[a as usize] = up;
-            a = up;
-        }
-        a
-    }
     for t in &mesh.triangles {
         for k in 0..2 {
             let (a, b) = (find(&mut parent, t[k]), find(&mut parent, t[k + 1]));
@@ -421,7 +447,10 @@ mod tests {
         }
         m.triangles.push([0, 0, 1]); // degenerate
         let r = repair(&mut m);
-        assert_eq!(r.vertices_merged, 3 * sphere.triangles.len() - sphere.positions.len());
+        assert_eq!(
+            r.vertices_merged,
+            3 * sphere.triangles.len() - sphere.positions.len()
+        );
         assert_eq!(r.degenerate_dropped, 1);
         assert_eq!(r.pieces, 1);
         assert_eq!(r.faces_reoriented, sphere.triangles.len().div_ceil(3));
@@ -447,7 +476,11 @@ mod tests {
         assert_eq!((r.pieces, r.pieces_flipped, r.faces_reoriented), (2, 0, 0));
         // The whole hollow ball inverted: both pieces flip back.
         let mut inverted = Mesh {
-            triangles: hollow.triangles.iter().map(|t| [t[0], t[2], t[1]]).collect(),
+            triangles: hollow
+                .triangles
+                .iter()
+                .map(|t| [t[0], t[2], t[1]])
+                .collect(),
             ..hollow.clone()
         };
         let r = repair(&mut inverted);
