@@ -260,12 +260,11 @@ pub fn sign_field(tree: &FastWinding, field: &mut super::Field, band: &[u32]) ->
         while let Some(s) = stack.pop() {
             members.push(s as u32);
             for_each_neighbour(&grid, s, |t| match class[t] {
-                0 => {
-                    if !visited[t] {
-                        visited[t] = true;
-                        stack.push(t);
-                    }
+                0 if !visited[t] => {
+                    visited[t] = true;
+                    stack.push(t);
                 }
+                0 => {}
                 1 => outside += 1,
                 2 => inside += 1,
                 _ => {}

@@ -187,10 +187,9 @@ pub fn repair(mesh: &mut Mesh) -> RepairReport {
         pieces.push(members);
     }
     report.pieces = pieces.len();
-    for t in 0..nt {
-        if flip[t] {
-            let [a, b, c] = mesh.triangles[t];
-            mesh.triangles[t] = [a, c, b];
+    for (tri, &f) in mesh.triangles.iter_mut().zip(&flip) {
+        if f {
+            *tri = [tri[0], tri[2], tri[1]];
             report.faces_reoriented += 1;
         }
     }
@@ -231,7 +230,7 @@ pub fn repair(mesh: &mut Mesh) -> RepairReport {
                 FastWinding::new(&sub_mesh).expect("a piece of a valid mesh is valid")
             });
             if tree.winding_number(probe).abs() > 0.5
-                && container.is_none_or(|c| info[q].volume.abs() < info[c].volume.abs())
+                && container.map_or(true, |c| info[q].volume.abs() < info[c].volume.abs())
             {
                 container = Some(q);
             }
@@ -354,8 +353,8 @@ pub fn component_boxes(mesh: &Mesh) -> Vec<(V3, V3)> {
     }
     let mut slot = vec![u32::MAX; n];
     let mut boxes: Vec<(V3, V3)> = Vec::new();
-    for v in 0..n {
-        if !used[v] {
+    for (v, &u) in used.iter().enumerate() {
+        if !u {
             continue;
         }
         let r = find(&mut parent, v as u32) as usize;
@@ -365,9 +364,9 @@ pub fn component_boxes(mesh: &Mesh) -> Vec<(V3, V3)> {
         }
         let b = &mut boxes[slot[r] as usize];
         let p = widen(mesh.positions[v]);
-        for k in 0..3 {
-            b.0[k] = b.0[k].min(p[k]);
-            b.1[k] = b.1[k].max(p[k]);
+        for (k, &x) in p.iter().enumerate() {
+            b.0[k] = b.0[k].min(x);
+            b.1[k] = b.1[k].max(x);
         }
     }
     boxes

@@ -4,7 +4,9 @@ pub(crate) use clap::{Args, ValueEnum};
 pub(crate) use indicatif::{ProgressBar, ProgressStyle};
 pub(crate) use libsdv::codec::{self, Budget, Decoder, EncodeOptions, Weighting};
 pub(crate) use libsdv::coder::Entropy;
-pub(crate) use libsdv::distance::{mesh_distance, DistanceOptions, DistanceStats, SignMethod};
+pub(crate) use libsdv::distance::{
+    mesh_distance_with, DistanceStats, SignMethod, SignOptions, Signing,
+};
 pub(crate) use libsdv::metric::{compare, CompareOptions};
 pub(crate) use libsdv::threshold::ThresholdMode;
 pub(crate) use libsdv::volume::Sizing;
@@ -21,9 +23,14 @@ pub(crate) struct GridArgs {
     /// Cell width in the mesh's units.
     #[arg(long)]
     pub(crate) cell: Option<f64>,
-    /// How inside and outside are told apart.
-    #[arg(long, value_enum, default_value_t = SignArg::Pseudonormal)]
+    /// How inside and outside are told apart (auto: pseudonormals for a clean closed mesh,
+    /// winding numbers otherwise; the choice is printed).
+    #[arg(long, value_enum, default_value_t = SignArg::Auto)]
     pub(crate) sign: SignArg,
+    /// Do not repair the mesh before auto, winding or unsigned signing (repair merges seam
+    /// vertices, drops degenerate faces and orients faces consistently and outward).
+    #[arg(long)]
+    pub(crate) no_repair: bool,
     /// Merge exactly coincident vertices before anything else, and report the counts.
     #[arg(long)]
     pub(crate) merge: bool,
@@ -120,12 +127,18 @@ pub(crate) fn parse_size(text: &str) -> std::result::Result<usize, String> {
     Ok(bytes as usize)
 }
 
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub(crate) enum SignArg {
-    /// Angle-weighted pseudonormals (exact for closed manifold meshes).
+    /// Check the repaired mesh; pseudonormals when exact, winding numbers otherwise.
+    Auto,
+    /// Angle-weighted pseudonormals (exact for closed manifold meshes); no repair.
     Pseudonormal,
-    /// The paper's face / edge / ambiguous-vertex rules.
+    /// The paper's face / edge / ambiguous-vertex rules; no repair.
     Paper,
+    /// Generalised winding numbers (open meshes, soups, overlapping or nested shells).
+    Winding,
+    /// No sign: the distance to the surface, for single sheets (decode with --iso 0.5).
+    Unsigned,
 }
 
 impl GridArgs {
@@ -136,13 +149,17 @@ impl GridArgs {
             (None, None) => Sizing::Resolution(128),
         }
     }
-    pub(crate) fn options(&self) -> DistanceOptions {
-        DistanceOptions {
-            sign: match self.sign {
-                SignArg::Pseudonormal => SignMethod::Pseudonormal,
-                SignArg::Paper => SignMethod::Paper,
-            },
-        }
+    pub(crate) fn options(&self) -> SignOptions {
+        let signing = match self.sign {
+            SignArg::Auto => Signing::Auto,
+            SignArg::Pseudonormal => Signing::Pseudonormal,
+            SignArg::Paper => Signing::Paper,
+            SignArg::Winding => Signing::Winding,
+            SignArg::Unsigned => Signing::Unsigned,
+        };
+        // Pseudonormal and paper signing keep their behaviour: no repair.
+        let repair = !self.no_repair && signing.method().is_none();
+        SignOptions { signing, repair }
     }
 }
 
@@ -201,9 +218,11 @@ pub(crate) fn named(path: &Path, e: Error) -> Error {
 pub(crate) fn distance(
     mesh: &Mesh,
     grid: &Grid,
-    opts: &DistanceOptions,
+    opts: &SignOptions,
 ) -> Result<(Volume<f32>, DistanceStats)> {
-    stage("distance transform", || mesh_distance(mesh, grid, opts))
+    stage("distance transform", || {
+        mesh_distance_with(mesh, grid, opts)
+    })
 }
 
 pub(crate) fn print_grid(grid: &Grid) {
@@ -214,7 +233,18 @@ pub(crate) fn print_grid(grid: &Grid) {
     );
 }
 
-pub(crate) fn print_distance(stats: &DistanceStats, sign: SignMethod) {
+pub(crate) fn print_distance(stats: &DistanceStats) {
+    if let Some(r) = &stats.repair {
+        println!(
+            "repair        {:.3} s: {}",
+            stats.time_repair.as_secs_f64(),
+            if r.is_clean() {
+                "nothing to repair".to_string()
+            } else {
+                r.to_string()
+            }
+        );
+    }
     println!(
         "distance      {:.3} s (zero set {:.3} s, {} samples; propagation {:.3} s, {:.2} updates per sample)",
         (stats.time_zero_set + stats.time_propagation).as_secs_f64(),
@@ -223,12 +253,29 @@ pub(crate) fn print_distance(stats: &DistanceStats, sign: SignMethod) {
         stats.time_propagation.as_secs_f64(),
         stats.updates_per_sample
     );
+    let sign = stats.signing;
     let mut sign_note = format!("sign          {}", sign.name());
-    if sign == SignMethod::Paper {
-        sign_note += &format!(
-            ", {} ambiguous, {} resolved by neighbour majority",
-            stats.ambiguous, stats.resolved_by_majority
-        );
+    if let Some(why) = &stats.auto_reason {
+        sign_note += &format!(" (auto: {why})");
+    }
+    match sign {
+        Signing::Paper => {
+            sign_note += &format!(
+                ", {} ambiguous, {} resolved by neighbour majority",
+                stats.ambiguous, stats.resolved_by_majority
+            )
+        }
+        Signing::Winding => {
+            sign_note += &format!(
+                ", {:.3} s, {} winding numbers evaluated, {} samples signed by region, {} interior triangles left out",
+                stats.time_winding.as_secs_f64(),
+                stats.winding_evaluations,
+                stats.resolved_by_majority,
+                stats.internal_dropped
+            )
+        }
+        Signing::Unsigned => sign_note += ": every sample holds its distance, >= 0",
+        _ => {}
     }
     if stats.flipped {
         sign_note += "; the mesh is wound inward (negative volume), so signs were flipped";
@@ -236,10 +283,44 @@ pub(crate) fn print_distance(stats: &DistanceStats, sign: SignMethod) {
     println!("{sign_note}");
 }
 
+/// The header's `sign_method` byte for a rule the codec does not map yet: winding numbers
+/// (`SIGN_WINDING`) and unsigned distances (3, proposed for the spec).
+pub(crate) fn sign_byte(signing: Signing) -> Option<u8> {
+    match signing {
+        Signing::Winding => Some(libsdv::format::header::SIGN_WINDING),
+        Signing::Unsigned => Some(3),
+        _ => None,
+    }
+}
+
+/// Rewrites the `sign_method` byte and the `meta` note of a whole encoded file. A stop-gap until
+/// `codec::encode_volume` maps every [`Signing`] itself.
+pub(crate) fn restamp_sign(bytes: Vec<u8>, signing: Signing) -> Result<Vec<u8>> {
+    let Some(byte) = sign_byte(signing) else {
+        return Ok(bytes);
+    };
+    let read = libsdv::format::read(&bytes)?;
+    if read.truncated {
+        return Err(Error::invalid("encoded file is truncated"));
+    }
+    let mut file = read.file;
+    file.header.sign_method = byte;
+    file.meta = Some(format!(
+        "{} --sign {}",
+        file.meta.unwrap_or_default(),
+        signing.name()
+    ));
+    Ok(libsdv::format::write(&file))
+}
+
 pub(crate) fn encode_options(grid: &GridArgs, c: &CodecArgs) -> EncodeOptions {
     EncodeOptions {
         sizing: grid.sizing(),
-        sign: grid.options().sign,
+        sign: grid
+            .options()
+            .signing
+            .method()
+            .unwrap_or(SignMethod::Pseudonormal),
         quant: c.quant,
         threshold: match c.threshold {
             ThresholdArg::Sphere => ThresholdMode::Sphere,
@@ -310,6 +391,7 @@ pub(crate) fn print_sdv_info(d: &Decoder, json: bool) {
             "entropy": h.entropy,
             "top_plane": h.top_plane,
             "sign_method": h.sign_method,
+            "sign": sign_name(h.sign_method),
             "threshold_mode": h.threshold_mode,
             "payload_offset": d.payload_offset(),
             "payload_present": d.payload_present(),
@@ -344,6 +426,7 @@ pub(crate) fn print_sdv_info(d: &Decoder, json: bool) {
         h.quant_step,
         h.quant_step / h.cell
     );
+    println!("sign          {}", sign_name(h.sign_method));
     println!("wavelet       {} steps, levels 0..={}", h.steps, d.levels());
     println!(
         "coder         {}, top plane {}",
@@ -387,4 +470,38 @@ pub(crate) fn print_sdv_info(d: &Decoder, json: bool) {
         );
         prev = *end;
     }
+}
+
+/// The name of a header `sign_method` byte.
+pub(crate) fn sign_name(byte: u8) -> String {
+    use libsdv::format::header;
+    match byte {
+        header::SIGN_PAPER => "paper".into(),
+        header::SIGN_PSEUDONORMAL => "pseudonormal".into(),
+        header::SIGN_WINDING => "winding".into(),
+        3 => "unsigned (distances >= 0; decode with --iso)".into(),
+        header::SIGN_SCALAR => "scalar field".into(),
+        b => format!("unknown ({b})"),
+    }
+}
+
+/// One line of topology: components, genus, boundary, non-manifold and misoriented edges.
+pub(crate) fn topology_line(t: &surface::Topology) -> String {
+    format!(
+        "{} components, genus {}, {} boundary edges, {} non-manifold edges, {} misoriented edges, Euler {}",
+        t.components,
+        t.genus.map(|g| g.to_string()).unwrap_or_else(|| "-".into()),
+        t.boundary_edges,
+        t.nonmanifold_edges,
+        t.misoriented_edges,
+        t.euler
+    )
+}
+
+/// The topology of a mesh as read, with exactly coincident vertices welded first (a file's
+/// duplicated seams are not holes).
+pub(crate) fn welded_topology(m: &Mesh) -> surface::Topology {
+    let mut w = m.clone();
+    w.merge_coincident();
+    surface::topology(&w)
 }

@@ -29,10 +29,32 @@ pub(crate) fn run(args: CompareArgs) -> Result<()> {
         opts.samples = n;
     }
     let c = stage("comparing", || compare(&ma, &mb, &opts))?;
+    let (ta, tb) = (welded_topology(&ma), welded_topology(&mb));
     if json {
-        println!("{}", c.to_json());
+        let mut v = c.to_json();
+        if let Ok(mut obj) = serde_json::from_str::<serde_json::Value>(&v) {
+            let topo = |t: &surface::Topology| {
+                serde_json::json!({
+                    "components": t.components,
+                    "genus": t.genus,
+                    "boundary_edges": t.boundary_edges,
+                    "nonmanifold_edges": t.nonmanifold_edges,
+                    "misoriented_edges": t.misoriented_edges,
+                    "euler": t.euler,
+                })
+            };
+            obj["topology_a"] = topo(&ta);
+            obj["topology_b"] = topo(&tb);
+            v = obj.to_string();
+        }
+        println!("{v}");
     } else {
         println!("{c}");
+        println!("topology A    {}", topology_line(&ta));
+        println!("topology B    {}", topology_line(&tb));
+        if (ta.components, ta.genus) != (tb.components, tb.genus) {
+            println!("warning       the two surfaces differ in components or genus");
+        }
     }
     Ok(())
 }

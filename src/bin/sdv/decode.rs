@@ -13,6 +13,10 @@ pub(crate) struct DecodeArgs {
     /// Resolution level: 0 is full, each level halves the grid.
     #[arg(long, default_value_t = 0)]
     pub(crate) level: usize,
+    /// Iso value in cells of the decoded grid: 0 for signed files; about 0.5 for unsigned
+    /// files (a shell of that half-thickness around the sheet).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub(crate) iso: f64,
 }
 
 pub(crate) fn run(args: DecodeArgs) -> Result<()> {
@@ -21,6 +25,7 @@ pub(crate) fn run(args: DecodeArgs) -> Result<()> {
         output,
         budget,
         level,
+        iso,
     } = args;
     let d = open_sdv(&input)?;
     let t = Instant::now();
@@ -28,7 +33,11 @@ pub(crate) fn run(args: DecodeArgs) -> Result<()> {
         stage("decoding", || d.decode(budget.budget(), level)).map_err(|e| named(&input, e))?;
     let td = t.elapsed();
     let t = Instant::now();
-    let out = stage("marching cubes", || surface::extract_mesh(&dec.volume));
+    let iso = (iso * dec.volume.grid.h) as f32;
+    let out = stage("marching cubes", || {
+        surface::try_extract_mesh_at(&dec.volume, iso)
+    })
+    .map_err(|e| named(&input, e))?;
     let [nx, ny, nz] = dec.volume.grid.dims;
     println!(
         "decoded       {} bytes, {} passes{}, level {level} ({nx} x {ny} x {nz}), {:.3} s",

@@ -28,7 +28,7 @@ pub(crate) fn run(args: DemoArgs) -> Result<()> {
     let (bytes, report) = stage("encoding", || codec::encode_mesh(&m, &opts))?;
     print_grid(&report.grid);
     if let Some(stats) = &report.distance {
-        print_distance(stats, opts.sign);
+        print_distance(stats);
     }
     print_report(&report);
     let dec = Decoder::open(&bytes)?;

@@ -23,7 +23,7 @@ pub(crate) fn run(args: RemeshArgs) -> Result<()> {
     print_grid(&g);
     let opts = grid.options();
     let (vol, stats) = distance(&m, &g, &opts).map_err(|e| named(&input, e))?;
-    print_distance(&stats, opts.sign);
+    print_distance(&stats);
     let t = Instant::now();
     let out = stage("marching cubes", || surface::extract_mesh(&vol));
     println!(

@@ -23,7 +23,7 @@ pub(crate) fn run(args: SdfArgs) -> Result<()> {
     print_grid(&g);
     let opts = grid.options();
     let (vol, stats) = distance(&m, &g, &opts).map_err(|e| named(&input, e))?;
-    print_distance(&stats, opts.sign);
+    print_distance(&stats);
     libsdv::export::nrrd::write(&output, &vol)?;
     println!("wrote         {}", output.display());
     Ok(())
