@@ -119,7 +119,7 @@ fn real_closed_meshes_match_brute_force() {
 
 /// The 26 foot bones: every component is closed and outward, but where two bones overlap a
 /// sample inside one can lie nearest to the other's outside, so the nearest-feature sign (of
-/// any kind) is wrong there; winding numbers (a later issue) fix it. It stays rare.
+/// any kind) is wrong there; winding numbers fix it (`tests/robust.rs`). It stays rare.
 #[test]
 fn overlapping_components_are_rarely_wrong() {
     let mesh = data("footbones.ply");

@@ -284,3 +284,56 @@ fn unsigned_sheet_is_a_thin_shell() {
     let t = topology(&shell);
     assert_eq!((t.components, t.genus), (1, Some(0)), "{t:?}");
 }
+
+fn sdv(args: &[&str]) -> String {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sdv"))
+        .args(args)
+        .output()
+        .expect("run sdv");
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{args:?}: {text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}
+
+#[test]
+fn cli_auto_says_what_it_chose_and_topology_is_reported_per_prefix() {
+    let dir = std::env::temp_dir().join(format!("sdv-robust-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let teapot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/teapot_npm.ply");
+    let teapot = teapot.to_str().unwrap();
+    let file = dir.join("teapot.sdv");
+    let file = file.to_str().unwrap();
+    let out = sdv(&["encode", teapot, "-o", file, "--resolution", "24"]);
+    assert!(
+        out.contains("sign          winding (auto: not closed"),
+        "{out}"
+    );
+    assert!(out.contains("repair "), "{out}");
+    let info = sdv(&["info", file]);
+    assert!(info.contains("sign          winding"), "{info}");
+    let topo = sdv(&["info", file, "--topology"]);
+    let rows: Vec<&str> = topo.lines().skip(1).collect();
+    assert!(rows.len() > 3, "{topo}");
+    // The complete file decodes to a closed surface.
+    assert!(rows.last().unwrap().contains("0 boundary edges"), "{topo}");
+    let mesh_info = sdv(&["info", teapot, "--topology"]);
+    assert!(mesh_info.contains("sign auto     winding"), "{mesh_info}");
+    let decoded = dir.join("teapot.ply");
+    sdv(&["decode", file, "-o", decoded.to_str().unwrap()]);
+    let cmp = sdv(&[
+        "compare",
+        teapot,
+        decoded.to_str().unwrap(),
+        "--samples",
+        "20000",
+    ]);
+    assert!(
+        cmp.contains("topology A") && cmp.contains("topology B"),
+        "{cmp}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
