@@ -327,7 +327,11 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
         }
         Signing::Winding => {
             let t2 = Instant::now();
-            let tree = tree.as_ref().expect("built for winding numbers");
+            let tree = match tree.take() {
+                Some(t) => t,
+                None => FastWinding::new(mesh)?,
+            };
+            let tree = &tree;
             let (regions, evaluated) = winding::sign_field(tree, &mut field, &band);
             stats.resolved_by_majority = regions;
             stats.winding_evaluations = evaluated;

@@ -219,16 +219,24 @@ pub fn repair(mesh: &mut Mesh) -> RepairReport {
             if !inside_box(probe, &info[q]) {
                 continue;
             }
-            let tree = trees[q].get_or_insert_with(|| {
+            if trees[q].is_none() {
+                // The piece alone, as a soup of its own corners.
                 let sub_mesh = Mesh {
-                    positions: mesh.positions.clone(),
-                    triangles: pieces[q]
+                    positions: pieces[q]
                         .iter()
-                        .map(|&t| mesh.triangles[t as usize])
+                        .flat_map(|&t| {
+                            mesh.triangles[t as usize].map(|v| mesh.positions[v as usize])
+                        })
+                        .collect(),
+                    triangles: (0..pieces[q].len() as u32)
+                        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
                         .collect(),
                 };
-                FastWinding::new(&sub_mesh).expect("a piece of a valid mesh is valid")
-            });
+                trees[q] = FastWinding::new(&sub_mesh).ok();
+            }
+            let Some(tree) = &trees[q] else {
+                continue;
+            };
             if tree.winding_number(probe).abs() > 0.5
                 && container.map_or(true, |c| info[q].volume.abs() < info[c].volume.abs())
             {
