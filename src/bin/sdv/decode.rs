@@ -52,6 +52,12 @@ pub(crate) fn run(args: DecodeArgs) -> Result<()> {
         out.positions.len(),
         out.triangles.len()
     );
+    if out.triangles.is_empty() && d.header().sign_method == 3 && iso <= 0.0 {
+        return Err(Error::invalid(format!(
+            "{}: the file holds unsigned distances, so the zero level set is empty; use --iso 0.5",
+            input.display()
+        )));
+    }
     mesh::write(&output, &out)?;
     println!("wrote         {}", output.display());
     Ok(())
