@@ -307,7 +307,17 @@ fn cli_auto_says_what_it_chose_and_topology_is_reported_per_prefix() {
     let teapot = teapot.to_str().unwrap();
     let file = dir.join("teapot.sdv");
     let file = file.to_str().unwrap();
-    let out = sdv(&["encode", teapot, "-o", file, "--resolution", "24"]);
+    let out = sdv(&[
+        "encode",
+        teapot,
+        "-o",
+        file,
+        "--resolution",
+        "24",
+        "--verify",
+    ]);
+    assert!(out.contains("verify        unthresholded: "), "{out}");
+    assert!(out.contains("              thresholded:   "), "{out}");
     assert!(
         out.contains("sign          winding (auto: not closed"),
         "{out}"
