@@ -4,7 +4,7 @@
 //! [`coder`] → [`format`], and back.
 
 use crate::coder::{self, CoderOptions, Entropy, PassKind};
-use crate::distance::{mesh_distance, DistanceOptions, DistanceStats, SignMethod};
+use crate::distance::{mesh_distance_with, DistanceStats, SignOptions, Signing};
 use crate::format::{self, header, Header, PassEntry, SdvFile, SubbandEntry};
 use crate::threshold::{threshold, ThresholdMode, ThresholdStats};
 use crate::volume::Sizing;
@@ -17,7 +17,10 @@ use std::time::{Duration, Instant};
 pub struct EncodeOptions {
     /// Grid for a mesh (ignored when encoding a volume).
     pub sizing: Sizing,
-    pub sign: SignMethod,
+    /// The sign rule for a mesh; after encoding, the rule actually used is in the header.
+    pub sign: Signing,
+    /// Repair a mesh before signing (merge seams, orient pieces, drop degenerate faces).
+    pub repair: bool,
     /// Quantisation step `q` as a fraction of the cell width.
     pub quant: f64,
     pub threshold: ThresholdMode,
@@ -59,7 +62,8 @@ impl Default for EncodeOptions {
     fn default() -> Self {
         EncodeOptions {
             sizing: Sizing::Resolution(128),
-            sign: SignMethod::Pseudonormal,
+            sign: Signing::Auto,
+            repair: true,
             quant: 1.0 / 64.0,
             threshold: ThresholdMode::Sphere,
             entropy: Entropy::Arithmetic,
@@ -91,15 +95,33 @@ pub struct EncodeReport {
     pub time_coding: Duration,
 }
 
-/// Encodes a mesh: distance transform on a grid around it, then [`encode_volume`].
-pub fn encode_mesh(mesh: &Mesh, opts: &EncodeOptions) -> Result<(Vec<u8>, EncodeReport)> {
+/// The signed-distance volume of a mesh on a grid around it (paper IV), and the options with
+/// the sign rule actually used in place of `auto`.
+pub fn mesh_volume(
+    mesh: &Mesh,
+    opts: &EncodeOptions,
+) -> Result<(Volume<f32>, DistanceStats, EncodeOptions)> {
     mesh.validate("mesh")?;
     let (lo, hi) = mesh
         .bounds()
         .ok_or_else(|| Error::invalid("mesh has no triangles"))?;
     let grid = Grid::around(lo, hi, opts.sizing)?;
-    let (vol, stats) = mesh_distance(mesh, &grid, &DistanceOptions { sign: opts.sign })?;
-    let (bytes, mut report) = encode_volume(&vol, opts)?;
+    let sign = SignOptions {
+        signing: opts.sign,
+        repair: opts.repair,
+    };
+    let (vol, stats) = mesh_distance_with(mesh, &grid, &sign)?;
+    let used = EncodeOptions {
+        sign: stats.signing,
+        ..opts.clone()
+    };
+    Ok((vol, stats, used))
+}
+
+/// Encodes a mesh: distance transform on a grid around it, then [`encode_volume`].
+pub fn encode_mesh(mesh: &Mesh, opts: &EncodeOptions) -> Result<(Vec<u8>, EncodeReport)> {
+    let (vol, stats, opts) = mesh_volume(mesh, opts)?;
+    let (bytes, mut report) = encode_volume(&vol, &opts)?;
     report.distance = Some(stats);
     Ok((bytes, report))
 }
@@ -161,8 +183,13 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
             },
             top_plane: full.top_plane,
             sign_method: match opts.sign {
-                SignMethod::Paper => header::SIGN_PAPER,
-                SignMethod::Pseudonormal => header::SIGN_PSEUDONORMAL,
+                Signing::Paper => header::SIGN_PAPER,
+                Signing::Pseudonormal => header::SIGN_PSEUDONORMAL,
+                Signing::Winding => header::SIGN_WINDING,
+                Signing::Unsigned => header::SIGN_UNSIGNED,
+                // A volume given directly carries its own signs (`auto` only chooses for a
+                // mesh, and `encode_mesh` names the rule it used).
+                Signing::Scalar | Signing::Auto => header::SIGN_SCALAR,
             },
             threshold_mode: match opts.threshold {
                 ThresholdMode::None => header::THRESHOLD_NONE,
@@ -392,13 +419,8 @@ pub fn encode_mesh_to_psnr(
     target_psnr: f64,
     samples: usize,
 ) -> Result<(Vec<u8>, EncodeReport, f64)> {
-    mesh.validate("mesh")?;
-    let (lo, hi) = mesh
-        .bounds()
-        .ok_or_else(|| Error::invalid("mesh has no triangles"))?;
-    let grid = Grid::around(lo, hi, opts.sizing)?;
-    let (vol, stats) = mesh_distance(mesh, &grid, &DistanceOptions { sign: opts.sign })?;
-    let (bytes, mut report, psnr) = encode_volume_to_psnr(&vol, mesh, opts, target_psnr, samples)?;
+    let (vol, stats, opts) = mesh_volume(mesh, opts)?;
+    let (bytes, mut report, psnr) = encode_volume_to_psnr(&vol, mesh, &opts, target_psnr, samples)?;
     report.distance = Some(stats);
     Ok((bytes, report, psnr))
 }

@@ -7,7 +7,7 @@
 
 use libsdv::codec::{self, Budget, Decoder, EncodeOptions};
 use libsdv::coder::Entropy;
-use libsdv::distance::SignMethod;
+use libsdv::distance::Signing;
 use libsdv::volume::Sizing;
 use libsdv::{Error, Grid, Mesh, Volume};
 use std::cell::Cell;
@@ -584,8 +584,8 @@ fn encode_options(o: &sdv_encode_options) -> R<EncodeOptions> {
         )));
     };
     let sign = match o.sign {
-        SDV_SIGN_PSEUDONORMAL => SignMethod::Pseudonormal,
-        SDV_SIGN_PAPER => SignMethod::Paper,
+        SDV_SIGN_PSEUDONORMAL => Signing::Pseudonormal,
+        SDV_SIGN_PAPER => Signing::Paper,
         s => return Err(bad(format!("opts: sign {s} is not an SDV_SIGN_ value"))),
     };
     let entropy = match o.entropy {

@@ -31,6 +31,8 @@ pub const SIGN_PSEUDONORMAL: u8 = 1;
 pub const SIGN_WINDING: u8 = 2;
 /// `sign_method`: the input was a scalar field, not a mesh. Informational.
 pub const SIGN_SCALAR: u8 = 255;
+/// `sign_method`: no sign; every sample is the unsigned distance (informational).
+pub const SIGN_UNSIGNED: u8 = 3;
 
 /// `threshold_mode`: no thresholding. Informational.
 pub const THRESHOLD_NONE: u8 = 0;

@@ -24,6 +24,10 @@ pub(crate) struct EncodeArgs {
     pub(crate) codec: CodecArgs,
     #[command(flatten)]
     pub(crate) field: FieldArgs,
+    /// After thresholding, compare the topology of the reconstruction with that of the
+    /// unthresholded one and warn where components or genus changed (paper V.B).
+    #[arg(long)]
+    pub(crate) verify: bool,
 }
 
 pub(crate) fn run(args: EncodeArgs) -> Result<()> {
@@ -35,6 +39,7 @@ pub(crate) fn run(args: EncodeArgs) -> Result<()> {
         output,
         grid,
         codec: c,
+        verify,
         ..
     } = args;
     if libsdv::field::is_volume_path(&input) {
@@ -46,11 +51,12 @@ pub(crate) fn run(args: EncodeArgs) -> Result<()> {
     let m = read_mesh_for(&input, &grid)?;
     let g = grid_for(&m, grid.sizing(), &input)?;
     print_grid(&g);
-    let opts = encode_options(&grid, &c);
+    let mut opts = encode_options(&grid, &c);
     let (vol, stats) = distance(&m, &g, &grid.options()).map_err(|e| named(&input, e))?;
-    print_distance(&stats, opts.sign);
+    print_distance(&stats);
+    opts.sign = stats.signing;
     let target = target_psnr(&c).map(|db| (db, &m));
-    finish(&vol, &opts, target, &input, &output)
+    finish(&vol, &opts, target, verify, &input, &output)
 }
 
 /// The PSNR asked for by `--psnr` or `--error`.
@@ -66,6 +72,7 @@ fn run_field(args: EncodeArgs, iso: f64) -> Result<()> {
         codec: c,
         field,
         newton,
+        verify,
         ..
     } = args;
     let f = field.read(&input)?;
@@ -73,7 +80,8 @@ fn run_field(args: EncodeArgs, iso: f64) -> Result<()> {
     let sizing = (grid.resolution.is_some() || grid.cell.is_some()).then(|| grid.sizing());
     let g = f.distance_grid(sizing).map_err(|e| named(&input, e))?;
     print_grid(&g);
-    let opts = encode_options(&grid, &c);
+    let mut opts = encode_options(&grid, &c);
+    opts.sign = Signing::Scalar;
     let (vol, stats) = stage("distance transform", || {
         field_distance(&f, &g, &IsoOptions { iso, newton })
     })
@@ -93,7 +101,7 @@ fn run_field(args: EncodeArgs, iso: f64) -> Result<()> {
         None => None,
     };
     let target = target_psnr(&c).zip(reference.as_ref());
-    finish(&vol, &opts, target, &input, &output)
+    finish(&vol, &opts, target, verify, &input, &output)
 }
 
 /// Codes `vol` (to the whole file, `--size`, or the shortest prefix reaching a target PSNR
@@ -102,6 +110,7 @@ fn finish(
     vol: &Volume<f32>,
     opts: &EncodeOptions,
     target: Option<(f64, &Mesh)>,
+    verify: bool,
     input: &Path,
     output: &Path,
 ) -> Result<()> {
@@ -115,8 +124,45 @@ fn finish(
         }),
     }
     .map_err(|e| named(input, e))?;
+    if verify {
+        stage("verifying topology", || {
+            verify_threshold(vol, opts, report.steps)
+        })
+        .map_err(|e| named(input, e))?;
+    }
     print_report(&report);
     libsdv::io::write_atomic(output, |w| w.write_all(&bytes))?;
     println!("wrote         {}", output.display());
+    Ok(())
+}
+
+/// The paper's verification step (V.B): the surface of the thresholded coefficients against the
+/// surface of all of them, both reconstructed losslessly; prints both and warns on a change.
+fn verify_threshold(vol: &Volume<f32>, opts: &EncodeOptions, steps: usize) -> Result<()> {
+    use libsdv::wavelet::{lifting, quantize, Layout};
+    let layout = Layout::new(vol.grid.dims, steps)?;
+    let q = opts.quant * vol.grid.h;
+    let surface_of = |mode: ThresholdMode| {
+        let (mut coeffs, _) = codec::transform(vol, &layout, q, mode);
+        lifting::inverse(&mut coeffs, &layout);
+        let v = Volume {
+            grid: vol.grid,
+            data: quantize::dequantize(&coeffs, q),
+        };
+        surface::topology(&surface::extract_mesh(&v))
+    };
+    let all = surface_of(ThresholdMode::None);
+    let kept = surface_of(opts.threshold);
+    println!("verify        unthresholded: {}", topology_line(&all));
+    println!("              thresholded:   {}", topology_line(&kept));
+    if (all.components, all.genus) != (kept.components, kept.genus) {
+        println!(
+            "warning       thresholding changed the topology ({} -> {} components, genus {} -> {}); try --threshold none",
+            all.components,
+            kept.components,
+            all.genus.map(|g| g.to_string()).unwrap_or_else(|| "-".into()),
+            kept.genus.map(|g| g.to_string()).unwrap_or_else(|| "-".into())
+        );
+    }
     Ok(())
 }
