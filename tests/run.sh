@@ -3,4 +3,14 @@
 # Used by .ci/run and quoted in the README.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+
+# Node.js and the Khronos glTF validator (npm gltf-validator) for tests/export.rs.
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+    apt-get update
+    DEBIAN_FRONTEND=noninteractive apt-get install -y nodejs npm
+fi
+if [ ! -f target/npm/node_modules/gltf-validator/package.json ]; then
+    npm install --prefix target/npm --no-audit --no-fund --no-save gltf-validator@2.0.0-dev.3.10
+fi
+
 cargo test --release --workspace

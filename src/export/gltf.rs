@@ -85,7 +85,7 @@ pub fn document(parts: &[Part]) -> Result<(json::Root, Vec<u8>)> {
                 &mut bin,
                 buffer,
                 json::buffer::Target::ArrayBuffer,
-                { normals.iter().flatten().flat_map(|c| c.to_le_bytes()) },
+                normals.iter().flatten().flat_map(|c| c.to_le_bytes()),
             )?;
             let idx = push_view(
                 &mut root,

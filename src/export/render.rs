@@ -429,8 +429,8 @@ impl Lights {
     fn new(cam: &Camera) -> Lights {
         let back = scale(cam.forward, -1.0);
         let key = normalize(crate::geometry::add(
-            crate::geometry::add(scale(cam.world_up, 1.0), scale(cam.right, -0.55)),
-            scale(back, 0.55),
+            crate::geometry::add(scale(cam.world_up, 1.0), scale(cam.right, -0.45)),
+            scale(back, 0.35),
         ));
         let fill = normalize(crate::geometry::add(
             crate::geometry::add(scale(cam.world_up, 0.2), scale(cam.right, 0.8)),

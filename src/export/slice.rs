@@ -201,19 +201,24 @@ pub fn picture(s: &Slice, style: &SliceStyle) -> Result<Canvas> {
 
     // Distances in cells.
     let cells: Vec<f64> = s.data.iter().map(|&d| d as f64 / s.cell).collect();
-    let range = match style.range {
-        Some(r) if r.is_finite() && r > 0.0 => r,
+    // Full colour at `range` cells; without one, at the deepest inside and farthest outside
+    // sample separately, so a thin shape in a large box still shows its inside.
+    let (neg, pos) = match style.range {
+        Some(r) if r.is_finite() && r > 0.0 => (r, r),
         Some(r) => {
             return Err(Error::invalid(format!(
                 "slice: colour range {r} cells must be positive"
             )))
         }
-        None => cells
-            .iter()
-            .filter(|v| v.is_finite())
-            .fold(0.0f64, |m, v| m.max(v.abs()))
-            .max(1.0),
+        None => {
+            let fin = || cells.iter().filter(|v| v.is_finite());
+            (
+                fin().fold(0.0f64, |m, v| m.max(-v)).max(1.0),
+                fin().fold(0.0f64, |m, v| m.max(*v)).max(1.0),
+            )
+        }
     };
+    let range = neg.max(pos);
     let spacing = match style.isolines {
         Some(v) if v.is_finite() && v >= 0.0 => v,
         Some(v) => {
@@ -249,7 +254,7 @@ pub fn picture(s: &Slice, style: &SliceStyle) -> Result<Canvas> {
     for y in 0..ph {
         for x in 0..pw {
             let v = at(x, y);
-            let mut col = diverging(v / range);
+            let mut col = diverging(if v < 0.0 { v / neg } else { v / pos });
             // Gradient in cells per pixel, for contour widths measured in pixels.
             let gx = (at(x + 1, y) - at(x.saturating_sub(1), y)) / 2.0;
             let gy = (at(x, y + 1) - at(x, y.saturating_sub(1))) / 2.0;
@@ -271,13 +276,13 @@ pub fn picture(s: &Slice, style: &SliceStyle) -> Result<Canvas> {
         }
     }
     if style.legend {
-        draw_legend(&mut c, ph, ppc, range, s);
+        draw_legend(&mut c, ph, ppc, (neg, pos), s);
     }
     Ok(c)
 }
 
 /// Scale bar (left), title (middle) and colour key (right) in the strip below the slice.
-fn draw_legend(c: &mut Canvas, top: usize, ppc: f64, range: f64, s: &Slice) {
+fn draw_legend(c: &mut Canvas, top: usize, ppc: f64, (neg, pos): (f64, f64), s: &Slice) {
     let ink = [30, 30, 30];
     let y0 = top as i64 + 14;
     // Scale bar: a nice number of cells about a fifth of the width.
@@ -303,8 +308,8 @@ fn draw_legend(c: &mut Canvas, top: usize, ppc: f64, range: f64, s: &Slice) {
     }
     c.fill_rect(kx + key_w / 2 - 1, y0, 2, 16, [0; 3]);
     c.stroke_rect(kx, y0, key_w, 16, ink);
-    let lo = format!("-{}", fmt_num(range));
-    let hi = format!("+{}", fmt_num(range));
+    let lo = format!("-{}", fmt_num(neg));
+    let hi = format!("+{}", fmt_num(pos));
     c.text(kx, y0 + 24, &lo, 2, ink);
     let hw = font::text_width(&hi, 2) as i64;
     c.text(kx + key_w - hw, y0 + 24, &hi, 2, ink);

@@ -22,8 +22,11 @@ mod decode;
 mod demo;
 mod encode;
 mod info;
+mod progressive;
 mod remesh;
+mod render;
 mod sdf;
+mod slice;
 
 #[derive(Parser)]
 #[command(
@@ -52,6 +55,12 @@ enum Command {
     Info(info::InfoArgs),
     /// The main job on the built-in bunny: encode it, decode prefixes, measure each.
     Demo(demo::DemoArgs),
+    /// A slice of the distance volume as EXR (float32 channel Y) or PNG (colour map, contour).
+    Slice(slice::SliceArgs),
+    /// A shaded picture of the decoded surface (PNG).
+    Render(render::RenderArgs),
+    /// A contact sheet: the same view of the surface at several prefix sizes (PNG).
+    Progressive(progressive::ProgressiveArgs),
 }
 
 fn main() -> ExitCode {
@@ -74,5 +83,8 @@ fn run(command: Command) -> Result<()> {
         Command::Compare(a) => compare::run(a),
         Command::Info(a) => info::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Slice(a) => slice::run(a),
+        Command::Render(a) => render::run(a),
+        Command::Progressive(a) => progressive::run(a),
     }
 }
