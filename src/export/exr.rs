@@ -116,7 +116,7 @@ pub fn read_bytes(name: &str, bytes: &[u8]) -> Result<Vec<ExrLayer>> {
             .channel_data
             .list
             .iter()
-            .find(|c| c.name == Text::from("Y"))
+            .find(|c| c.name.to_string() == "Y")
             .ok_or_else(|| Error::invalid(format!("{name}: layer {i} has no Y channel")))?;
         out.push(ExrLayer {
             name: l.attributes.layer_name.as_ref().map(|t| t.to_string()),

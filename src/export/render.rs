@@ -251,6 +251,8 @@ pub struct RenderOptions {
     pub colour: [u8; 3],
     /// Shadows from the key light, on the surface and on the floor.
     pub shadows: bool,
+    /// Ambient occlusion per vertex, from shadow maps in many directions.
+    pub occlusion: bool,
 }
 
 impl Default for RenderOptions {
@@ -259,6 +261,7 @@ impl Default for RenderOptions {
             supersample: 3,
             colour: [214, 200, 180],
             shadows: true,
+            occlusion: true,
         }
     }
 }
@@ -317,6 +320,11 @@ pub fn render(mesh: &Mesh, camera: &Camera, opts: &RenderOptions) -> Result<Rend
         None
     };
     let albedo = opts.colour.map(|c| srgb_to_linear(c as f64));
+    let ao = if opts.occlusion && !mesh.triangles.is_empty() {
+        occlusion(&pos, &normals, &mesh.triangles)
+    } else {
+        vec![1.0; pos.len()]
+    };
 
     let mut samples = vec![[0f64; 3]; w * h];
     samples.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
@@ -339,7 +347,9 @@ pub fn render(mesh: &Mesh, camera: &Camera, opts: &RenderOptions) -> Result<Rend
                         + b1 * normals[tri[1] as usize][a] as f64
                         + b2 * normals[tri[2] as usize][a] as f64
                 });
-                shade(&cam, &lights, shadow.as_ref(), albedo, p, n)
+                let occ =
+                    b0 * ao[tri[0] as usize] + b1 * ao[tri[1] as usize] + b2 * ao[tri[2] as usize];
+                shade(&cam, &lights, shadow.as_ref(), albedo, p, n, occ)
             };
         }
     });
@@ -372,7 +382,7 @@ pub fn render(mesh: &Mesh, camera: &Camera, opts: &RenderOptions) -> Result<Rend
 /// Calls `f(x, y, barycentrics)` for every sample centre inside the screen triangle `v`.
 fn raster(w: usize, h: usize, v: [[f64; 3]; 3], mut f: impl FnMut(usize, usize, [f64; 3])) {
     let area = edge(v[0], v[1], v[2]);
-    if !(area.abs() > 1e-12) {
+    if area.is_nan() || area.abs() <= 1e-12 {
         return;
     }
     let x0 = v
@@ -528,7 +538,51 @@ impl ShadowMap {
     }
 }
 
-/// Linear-light colour of a surface point.
+/// Directions of the occlusion shadow maps.
+const AO_DIRECTIONS: usize = 32;
+
+/// Per-vertex ambient visibility in [0, 1]: the cosine-weighted share of [`AO_DIRECTIONS`]
+/// directions (spread evenly over the sphere) in which a small orthographic shadow map sees
+/// the vertex.
+fn occlusion(pos: &[V3], normals: &[[f32; 3]], tris: &[[u32; 3]]) -> Vec<f64> {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let dirs: Vec<V3> = (0..AO_DIRECTIONS)
+        .map(|i| {
+            let z = 1.0 - (2.0 * i as f64 + 1.0) / AO_DIRECTIONS as f64;
+            let r = (1.0 - z * z).sqrt();
+            let a = golden * i as f64;
+            [r * a.cos(), r * a.sin(), z]
+        })
+        .collect();
+    let maps: Vec<ShadowMap> = dirs
+        .par_iter()
+        .map(|&d| ShadowMap::new(pos, tris, d, 384))
+        .collect();
+    pos.par_iter()
+        .zip(normals.par_iter())
+        .map(|(&p, n)| {
+            let n = n.map(f64::from);
+            let (mut seen, mut total) = (0.0, 0.0);
+            for m in &maps {
+                let w = dot(n, m.dir);
+                if w <= 0.0 {
+                    continue;
+                }
+                let off = crate::geometry::add(p, scale(n, m.texel));
+                seen += w * m.light(off, m.texel, 0.5);
+                total += w;
+            }
+            if total > 0.0 {
+                seen / total
+            } else {
+                1.0
+            }
+        })
+        .collect()
+}
+
+/// Linear-light colour of a surface point with ambient visibility `ao`.
+#[allow(clippy::too_many_arguments)]
 fn shade(
     cam: &Camera,
     l: &Lights,
@@ -536,6 +590,7 @@ fn shade(
     albedo: [f64; 3],
     p: V3,
     n: V3,
+    ao: f64,
 ) -> [f64; 3] {
     let mut n = normalize(n);
     let view = normalize(sub(cam.eye, p));
@@ -560,8 +615,9 @@ fn shade(
     let key_c = [1.0, 0.96, 0.90];
     let fill_c = [0.55, 0.62, 0.75];
     [0, 1, 2].map(|c| {
-        let amb = 0.55 * (ground[c] + (sky[c] - ground[c]) * up);
-        albedo[c] * (amb + 1.05 * nk * lit * key_c[c] + 0.35 * nf * fill_c[c]) + spec + rim
+        let amb = 0.7 * ao * (ground[c] + (sky[c] - ground[c]) * up);
+        let direct = 0.92 * nk * lit * key_c[c] + 0.35 * ao.sqrt() * nf * fill_c[c];
+        albedo[c] * (amb + direct) + (spec + rim) * ao.sqrt()
     })
 }
 

@@ -52,6 +52,9 @@ pub(crate) struct ViewArgs {
     /// No shadows.
     #[arg(long)]
     pub(crate) no_shadows: bool,
+    /// No ambient occlusion.
+    #[arg(long)]
+    pub(crate) no_occlusion: bool,
 }
 
 impl ViewArgs {
@@ -68,6 +71,7 @@ impl ViewArgs {
         Ok(RenderOptions {
             supersample: self.supersample,
             shadows: !self.no_shadows,
+            occlusion: !self.no_occlusion,
             ..RenderOptions::default()
         })
     }
