@@ -197,7 +197,7 @@ pub fn picture(s: &Slice, style: &SliceStyle) -> Result<Canvas> {
     };
     let pw = (s.width as f64 * ppc).round() as usize;
     let ph = (s.height as f64 * ppc).round() as usize;
-    super::canvas::check_size(pw, ph + 64)?;
+    super::canvas::check_size(pw.max(LEGEND_WIDTH), ph + 64)?;
 
     // Distances in cells.
     let cells: Vec<f64> = s.data.iter().map(|&d| d as f64 / s.cell).collect();
@@ -249,7 +249,14 @@ pub fn picture(s: &Slice, style: &SliceStyle) -> Result<Canvas> {
     }
 
     let legend_h = if style.legend { 64 } else { 0 };
-    let mut c = Canvas::new(pw, ph + legend_h, [255; 3])?;
+    // A narrow slice is centred on a picture wide enough for the legend.
+    let cw = if style.legend {
+        pw.max(LEGEND_WIDTH)
+    } else {
+        pw
+    };
+    let ox = (cw - pw) / 2;
+    let mut c = Canvas::new(cw, ph + legend_h, [255; 3])?;
     let at = |x: usize, y: usize| field[y.min(ph - 1) * pw + x.min(pw - 1)];
     for y in 0..ph {
         for x in 0..pw {
@@ -272,7 +279,7 @@ pub fn picture(s: &Slice, style: &SliceStyle) -> Result<Canvas> {
                 let cover = (1.6 - d).clamp(0.0, 1.0);
                 col = mix(col, [0, 0, 0], cover);
             }
-            c.pixels[y * pw + x] = col;
+            c.pixels[y * cw + ox + x] = col;
         }
     }
     if style.legend {
@@ -280,6 +287,9 @@ pub fn picture(s: &Slice, style: &SliceStyle) -> Result<Canvas> {
     }
     Ok(c)
 }
+
+/// Narrowest picture with a legend.
+const LEGEND_WIDTH: usize = 520;
 
 /// Scale bar (left), title (middle) and colour key (right) in the strip below the slice.
 fn draw_legend(c: &mut Canvas, top: usize, ppc: f64, (neg, pos): (f64, f64), s: &Slice) {
@@ -392,14 +402,17 @@ mod tests {
             ..SliceStyle::default()
         };
         let c = picture(&s, &style).unwrap();
-        assert_eq!((c.width, c.height), (120, 100 + 64));
+        // 120 pixels wide, centred on a picture wide enough for the legend.
+        assert_eq!((c.width, c.height), (LEGEND_WIDTH, 100 + 64));
+        let ox = (LEGEND_WIDTH - 120) / 2;
         // Centre of the sphere: sample (6, 5) in volume coordinates is row 4 from the top.
-        let centre = c.get(65, 45);
+        let centre = c.get(ox + 65, 45);
         assert!(centre[2] > centre[0], "inside is blue: {centre:?}");
-        let corner = c.get(115, 5);
+        let corner = c.get(ox + 115, 5);
         assert!(corner[0] > corner[2], "outside is red: {corner:?}");
-        let dark = c.pixels[..120 * 100]
-            .iter()
+        let dark = (0..100)
+            .flat_map(|y| (ox..ox + 120).map(move |x| (x, y)))
+            .map(|(x, y)| c.get(x, y))
             .filter(|p| p.iter().all(|&v| v < 60))
             .count();
         assert!(dark > 100, "zero contour drawn ({dark} dark pixels)");
