@@ -342,11 +342,17 @@ pub fn render(mesh: &Mesh, camera: &Camera, opts: &RenderOptions) -> Result<Rend
                         + b1 * pos[tri[1] as usize][a]
                         + b2 * pos[tri[2] as usize][a]
                 });
-                let n = [0, 1, 2].map(|a| {
+                let mut n = [0, 1, 2].map(|a| {
                     b0 * normals[tri[0] as usize][a] as f64
                         + b1 * normals[tri[1] as usize][a] as f64
                         + b2 * normals[tri[2] as usize][a] as f64
                 });
+                // Two-sided by the triangle's own facing, so that smooth normals turning
+                // away near a silhouette are not flipped into the surface.
+                let [a, b, c] = tri.map(|i| pos[i as usize]);
+                if dot(cross(sub(b, a), sub(c, a)), sub(cam.eye, p)) < 0.0 {
+                    n = scale(n, -1.0);
+                }
                 let occ =
                     b0 * ao[tri[0] as usize] + b1 * ao[tri[1] as usize] + b2 * ao[tri[2] as usize];
                 shade(&cam, &lights, shadow.as_ref(), albedo, p, n, occ)
@@ -592,11 +598,8 @@ fn shade(
     n: V3,
     ao: f64,
 ) -> [f64; 3] {
-    let mut n = normalize(n);
+    let n = normalize(n);
     let view = normalize(sub(cam.eye, p));
-    if dot(n, view) < 0.0 {
-        n = scale(n, -1.0);
-    }
     let lit = match sm {
         Some(s) => {
             let off = crate::geometry::add(p, scale(n, 1.5 * s.texel));
