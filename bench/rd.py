@@ -22,7 +22,7 @@ import tempfile
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SDV = os.path.join(ROOT, "target", "release", "sdv")
+SDV = os.environ.get("SDV", os.path.join(ROOT, "target", "release", "sdv"))
 SHARED = os.path.join(os.path.dirname(ROOT), "shared", "data", "meshes")
 
 # mesh file, sdv resolution, SZ3 grid resolution

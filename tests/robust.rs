@@ -101,29 +101,6 @@ fn footbones_overlaps_are_fixed_by_winding_numbers() {
     assert_eq!(stats.signing, Signing::Winding, "{:?}", stats.auto_reason);
 }
 
-fn join(a: &Mesh, b: &Mesh) -> Mesh {
-    let o = a.positions.len() as u32;
-    let mut m = a.clone();
-    m.positions.extend(&b.positions);
-    m.triangles
-        .extend(b.triangles.iter().map(|t| t.map(|v| v + o)));
-    m
-}
-
-/// Every triangle with its own three vertices (a CAD-style soup: every edge a duplicated seam).
-fn soup(m: &Mesh) -> Mesh {
-    Mesh {
-        positions: m
-            .triangles
-            .iter()
-            .flat_map(|t| t.map(|v| m.positions[v as usize]))
-            .collect(),
-        triangles: (0..m.triangles.len() as u32)
-            .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
-            .collect(),
-    }
-}
-
 fn volume(mesh: &Mesh, resolution: usize, opts: &SignOptions) -> libsdv::Volume<f32> {
     let (lo, hi) = mesh.bounds().unwrap();
     let grid = Grid::around(lo, hi, Sizing::Resolution(resolution)).unwrap();
@@ -175,14 +152,14 @@ fn non_manifold_dragon_agrees_with_brute_force_winding() {
 fn nested_spheres_keep_the_cavity() {
     let outer = common::icosphere([0.0; 3], 1.0, 3);
     let inner = common::flipped(&common::icosphere([0.05, 0.0, 0.0], 0.5, 3));
-    let hollow = join(&outer, &inner);
+    let hollow = common::join(&outer, &inner);
     let a = agreement(&hollow, 26, &winding());
     assert_eq!((a.wrong_clear, a.wrong), (0, 0), "of {}", a.samples);
     let vol = volume(&hollow, 26, &SignOptions::default());
     assert_eq!(topology(&extract_mesh(&vol)).components, 2);
     assert_eq!(decoded_components(&vol), 2);
     // Both outward: a solid ball with a surface inside it (|w| = 2 there), one component.
-    let solid = join(&outer, &common::flipped(&inner));
+    let solid = common::join(&outer, &common::flipped(&inner));
     let a = agreement(&solid, 26, &winding());
     assert_eq!(a.wrong, 0);
     let vol = volume(&solid, 26, &SignOptions::default());
@@ -192,7 +169,7 @@ fn nested_spheres_keep_the_cavity() {
 #[test]
 fn soup_with_duplicated_seams_and_flipped_faces_is_repaired() {
     let clean = common::torus(1.0, 0.35, 40, 20);
-    let mut bad = soup(&clean);
+    let mut bad = common::soup(&clean);
     for t in bad.triangles.iter_mut().step_by(4) {
         *t = [t[0], t[2], t[1]];
     }

@@ -112,3 +112,27 @@ pub fn flipped(mesh: &Mesh) -> Mesh {
         triangles: mesh.triangles.iter().map(|t| [t[0], t[2], t[1]]).collect(),
     }
 }
+
+/// The two meshes as one.
+pub fn join(a: &Mesh, b: &Mesh) -> Mesh {
+    let o = a.positions.len() as u32;
+    let mut m = a.clone();
+    m.positions.extend(&b.positions);
+    m.triangles
+        .extend(b.triangles.iter().map(|t| t.map(|v| v + o)));
+    m
+}
+
+/// Every triangle with its own three vertices (a CAD-style soup: every edge a duplicated seam).
+pub fn soup(m: &Mesh) -> Mesh {
+    Mesh {
+        positions: m
+            .triangles
+            .iter()
+            .flat_map(|t| t.map(|v| m.positions[v as usize]))
+            .collect(),
+        triangles: (0..m.triangles.len() as u32)
+            .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+            .collect(),
+    }
+}

@@ -195,6 +195,20 @@ pub(crate) fn read_mesh_for(path: &Path, grid: &GridArgs) -> Result<Mesh> {
     Ok(m)
 }
 
+/// A mesh file's signed-distance volume as the grid arguments say (paper IV), printing the grid
+/// and what the transform did; returns the mesh too.
+pub(crate) fn mesh_volume(
+    path: &Path,
+    grid: &GridArgs,
+) -> Result<(Mesh, Volume<f32>, DistanceStats)> {
+    let m = read_mesh_for(path, grid)?;
+    let g = grid_for(&m, grid.sizing(), path)?;
+    print_grid(&g);
+    let (vol, stats) = distance(&m, &g, &grid.options()).map_err(|e| named(path, e))?;
+    print_distance(&stats);
+    Ok((m, vol, stats))
+}
+
 pub(crate) fn print_merge(r: &mesh::MergeReport) {
     println!(
         "merged        {} coincident vertices, {} degenerate triangles dropped, {} unreferenced vertices removed",

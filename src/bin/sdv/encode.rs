@@ -48,12 +48,8 @@ pub(crate) fn run(args: EncodeArgs) -> Result<()> {
             input.display()
         )));
     }
-    let m = read_mesh_for(&input, &grid)?;
-    let g = grid_for(&m, grid.sizing(), &input)?;
-    print_grid(&g);
+    let (m, vol, stats) = mesh_volume(&input, &grid)?;
     let mut opts = encode_options(&grid, &c);
-    let (vol, stats) = distance(&m, &g, &grid.options()).map_err(|e| named(&input, e))?;
-    print_distance(&stats);
     opts.sign = stats.signing;
     let target = target_psnr(&c).map(|db| (db, &m));
     finish(&vol, &opts, target, verify, &input, &output)

@@ -18,12 +18,7 @@ pub(crate) fn run(args: SdfArgs) -> Result<()> {
         output,
         grid,
     } = args;
-    let m = read_mesh_for(&input, &grid)?;
-    let g = grid_for(&m, grid.sizing(), &input)?;
-    print_grid(&g);
-    let opts = grid.options();
-    let (vol, stats) = distance(&m, &g, &opts).map_err(|e| named(&input, e))?;
-    print_distance(&stats);
+    let (_, vol, _) = mesh_volume(&input, &grid)?;
     libsdv::export::nrrd::write(&output, &vol)?;
     println!("wrote         {}", output.display());
     Ok(())

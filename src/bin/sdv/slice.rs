@@ -81,6 +81,7 @@ pub(crate) fn run(args: SliceArgs) -> Result<()> {
             dec.passes_complete,
             if dec.complete { " (complete)" } else { "" }
         );
+        print_grid(&dec.volume.grid);
         dec.volume
     } else {
         if args.budget.bytes.is_some() || args.budget.passes.is_some() || args.level != 0 {
@@ -89,12 +90,8 @@ pub(crate) fn run(args: SliceArgs) -> Result<()> {
                 args.input.display()
             )));
         }
-        let m = read_mesh_for(&args.input, &args.grid)?;
-        let grid = grid_for(&m, args.grid.sizing(), &args.input)?;
-        let (vol, _) = distance(&m, &grid, &args.grid.options())?;
-        vol
+        mesh_volume(&args.input, &args.grid)?.1
     };
-    print_grid(&vol.grid);
     let axis = match args.axis {
         AxisArg::X => Axis::X,
         AxisArg::Y => Axis::Y,
