@@ -103,9 +103,11 @@ class IMPORT_SCENE_OT_sdv(bpy.types.Operator, ImportHelper):
             return
         nx, ny, nz = info.dims
         box.label(text=f"File: {_size(info.file_bytes)} ({info.file_bytes} bytes)")
+        if info.bytes_present < info.file_bytes:
+            box.label(text=f"Incomplete: {info.bytes_present} bytes present", icon="INFO")
         box.label(text=f"Header: {info.header_bytes} bytes, {info.passes} passes")
         box.label(text=f"Grid: {nx} x {ny} x {nz}, cell {info.cell:.4g}, levels 0-{info.levels}")
-        used = min(blender_io.budget_of(self, info), info.file_bytes)
+        used = min(blender_io.budget_of(self, info), info.bytes_present)
         level = blender_io.level_of(self, info)
         box.label(text=f"Decodes {_size(used)} of {_size(info.file_bytes)} at level {level}")
 

@@ -1,6 +1,5 @@
 """Blender mesh data in and out of sdv_lib: what the import and export operators execute."""
 
-import math
 import os
 
 import bpy
@@ -46,11 +45,14 @@ def budget_of(op, info):
 
 def level_of(op, info):
     """The resolution level to decode at: the operator's, or with `auto_level` the budget's
-    (level ceil(log2(file / budget)), at most the file's coarsest)."""
+    (level ceil(log2(file / bytes decoded)), at most the file's coarsest)."""
     if not op.auto_level:
         return op.level
-    share = min(budget_of(op, info), info.file_bytes) / max(info.file_bytes, 1)
-    return min(info.levels, max(0, math.ceil(math.log2(1.0 / share) - 1e-9)))
+    share = min(budget_of(op, info), info.bytes_present) / max(info.file_bytes, 1)
+    level = 0
+    while level < info.levels and share * 2**level < 0.999:  # 0.999: bytes are whole
+        level += 1
+    return level
 
 
 def import_file(context, path, op):
@@ -90,6 +92,8 @@ def import_file(context, path, op):
         f"{info.file_bytes} bytes ({surface.passes_complete} of {info.passes} passes, "
         f"level {level}, grid {' x '.join(map(str, surface.dims))})"
     )
+    if info.bytes_present < info.file_bytes:
+        text += f"; the file is incomplete ({info.bytes_present} of {info.file_bytes} bytes)"
     return obj, text
 
 

@@ -197,6 +197,15 @@ for name, content in bad.items():
         check(name in str(e) and len(bpy.data.objects) == n, f"{name}: error {msg[:110]}")
     else:
         raise AssertionError(f"{name} imported without an error")
+# A prefix that reaches the payload is not broken: it is a coarser surface.
+prefix = os.path.join(WORK, "monkey_prefix.sdv")
+with open(prefix, "wb") as f:
+    f.write(data[: len(data) // 3])
+before = set(bpy.data.objects)
+res = bpy.ops.import_scene.sdv(filepath=prefix)
+new = [o for o in bpy.data.objects if o not in before]
+check(res == {"FINISHED"} and len(new[0].data.vertices) > 0, "a third of the file imports")
+
 level = bpy.ops.import_scene.sdv
 try:
     level(filepath=path, auto_level=False, level=info.levels + 1)
@@ -220,4 +229,23 @@ else:
 
 addon_utils.disable(MODULE)
 check(not hasattr(bpy.types, "IO_FH_sdv"), "add-on disables cleanly")
+
+# Straight from a checkout: blender_addon/ imported as a package finds target/release/libsdv.so.
+code = (
+    "import os, sys, bpy\n"
+    "sys.path.insert(0, sys.argv[1])\n"
+    "import blender_addon\n"
+    "blender_addon.register()\n"
+    "bpy.ops.wm.read_factory_settings(use_empty=True)\n"
+    "bpy.ops.mesh.primitive_monkey_add()\n"
+    "p = os.path.join(sys.argv[2], 'checkout.sdv')\n"
+    "assert bpy.ops.export_scene.sdv(filepath=p, resolution=48) == {'FINISHED'}\n"
+    "assert bpy.ops.import_scene.sdv(filepath=p, fraction=0.5) == {'FINISHED'}\n"
+    "print('CHECKOUT OK', len(bpy.context.active_object.data.vertices))\n"
+)
+env = {k: v for k, v in os.environ.items() if k != "SDV_LIBRARY"}
+out = subprocess.run(
+    [sys.executable, "-c", code, os.path.dirname(ADDON), WORK], env=env, capture_output=True, text=True
+)
+check("CHECKOUT OK" in out.stdout, f"registered from the checkout: {out.stdout.strip()[-60:]}{out.stderr[-300:]}")
 print("ALL OK")
