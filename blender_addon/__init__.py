@@ -15,7 +15,15 @@ from bpy.props import (
     IntProperty,
     StringProperty,
 )
-from bpy_extras.io_utils import ExportHelper, ImportHelper, poll_file_object_drop
+from bpy_extras.io_utils import ExportHelper, ImportHelper
+
+try:
+    from bpy_extras.io_utils import poll_file_object_drop
+except ImportError:  # older than the helper: the 3D viewport only
+
+    def poll_file_object_drop(context):
+        return context.area is not None and context.area.type == "VIEW_3D"
+
 
 from . import blender_io, sdv_lib
 
@@ -112,7 +120,10 @@ class IMPORT_SCENE_OT_sdv(bpy.types.Operator, ImportHelper):
         box.label(text=f"Decodes {_size(used)} of {_size(info.file_bytes)} at level {level}")
 
     def invoke(self, context, event):
-        return self.invoke_popup(context)
+        # A dropped file has its path set: the options popup; else the file browser.
+        if hasattr(self, "invoke_popup"):
+            return self.invoke_popup(context)
+        return ImportHelper.invoke(self, context, event)
 
     def execute(self, context):
         try:

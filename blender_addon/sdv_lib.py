@@ -127,13 +127,16 @@ def _library_names():
 def candidates():
     """Where the library is looked for: only $SDV_LIBRARY when set, else the add-on's lib/
     folder, the repository's target/release (an add-on run from a checkout), the system's."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    found = []
     env = os.environ.get("SDV_LIBRARY")
     if env:
         return [env]
-    for folder in (os.path.join(here, "lib"), os.path.join(here, "..", "target", "release")):
-        found.extend(os.path.join(folder, name) for name in _library_names())
+    found = []
+    # realpath too: an add-on folder symlinked into Blender's extensions finds the checkout.
+    for here in dict.fromkeys(
+        os.path.dirname(f(__file__)) for f in (os.path.abspath, os.path.realpath)
+    ):
+        for folder in (os.path.join(here, "lib"), os.path.join(here, "..", "target", "release")):
+            found.extend(os.path.join(folder, name) for name in _library_names())
     system = ctypes.util.find_library("sdv")
     if system:
         found.append(system)

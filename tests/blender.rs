@@ -64,7 +64,13 @@ fn addon_in_blender() {
         .arg(root().join("blender_addon/build.sh"))
         .arg(&out_dir)
         .env("PATH", path_with_cargo(&cargo)));
-    let zip = PathBuf::from(built.lines().last().expect("build.sh prints the zip").trim());
+    let zip = PathBuf::from(
+        built
+            .lines()
+            .last()
+            .expect("build.sh prints the zip")
+            .trim(),
+    );
     assert!(zip.is_file(), "build.sh made no zip: {}", zip.display());
     let so = root().join("target/release/libsdv.so");
 
@@ -79,12 +85,19 @@ fn addon_in_blender() {
         .env("SDV_LIBRARY_BUILT", &so)
         .env_remove("SDV_LIBRARY"));
     println!("{log}");
-    assert!(log.contains("ALL OK"), "test_blender.py did not finish:\n{log}");
+    assert!(
+        log.contains("ALL OK"),
+        "test_blender.py did not finish:\n{log}"
+    );
 }
 
 /// PATH with the directory of the `cargo` running this test first, for build.sh.
 fn path_with_cargo(cargo: &str) -> std::ffi::OsString {
-    let mut dirs: Vec<PathBuf> = Path::new(cargo).parent().into_iter().map(Into::into).collect();
+    let mut dirs: Vec<PathBuf> = Path::new(cargo)
+        .parent()
+        .into_iter()
+        .map(Into::into)
+        .collect();
     if let Some(p) = std::env::var_os("PATH") {
         dirs.extend(std::env::split_paths(&p));
     }

@@ -171,6 +171,40 @@ check(counts[0] < counts[1] < counts[2], f"vertex counts grow: {counts}")
 check(errors[0] > errors[1] > errors[2], f"surface error falls: {[f'{e:.5f}' for e in errors]}")
 check(errors[2] < 0.001, f"full file within 0.1% of the diagonal: {errors[2]:.5f}")
 
+# The import dialog's facts: draw() into a recording layout, as Blender's UI would call it.
+class Layout:
+    def __init__(self):
+        self.texts, self.props, self.use_property_split, self.enabled = [], [], False, True
+
+    def prop(self, _data, name, **_kw):
+        self.props.append(name)
+
+    def label(self, text="", **_kw):
+        self.texts.append(text)
+
+    def box(self):
+        return self
+
+    def row(self):
+        return self
+
+
+op_cls = sys.modules[MODULE].IMPORT_SCENE_OT_sdv
+fake = type("Op", (), {})()
+fake.layout, fake.filepath, fake.budget_mode, fake.fraction = Layout(), path, "FRACTION", 0.6
+fake.auto_level, fake.level, fake.budget_bytes = True, 0, 0
+op_cls.draw(fake, bpy.context)
+shown = " | ".join(fake.layout.texts)
+check(
+    f"{info.file_bytes} bytes" in shown and f"{info.passes} passes" in shown and " x ".join(map(str, info.dims)) in shown,
+    f"dialog shows size, passes, grid: {shown[:120]}",
+)
+check("fraction" in fake.layout.props and "at level 1" in shown, "dialog shows the slider, level")
+fake.filepath = os.path.join(WORK, "nothing.sdv")
+fake.layout = Layout()
+op_cls.draw(fake, bpy.context)
+check(any("Select a .sdv" in t for t in fake.layout.texts), "dialog without a file")
+
 # Byte budget and a coarser level.
 before = set(bpy.data.objects)
 res = bpy.ops.import_scene.sdv(filepath=path, budget_mode="BYTES", budget_bytes=6000, auto_level=False, level=1)
