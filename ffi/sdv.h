@@ -33,7 +33,7 @@
 #define SDV_ABI_VERSION 256
 
 /**
- * `sdv_encode_options.sign`: angle-weighted pseudonormals (the default).
+ * `sdv_encode_options.sign`: angle-weighted pseudonormals (exact for closed manifolds).
  */
 #define SDV_SIGN_PSEUDONORMAL 0
 
@@ -41,6 +41,17 @@
  * `sdv_encode_options.sign`: the paper's sign rules.
  */
 #define SDV_SIGN_PAPER 1
+
+/**
+ * `sdv_encode_options.sign` (the default): repair the mesh, then pseudonormals where they are
+ * exact and generalised winding numbers otherwise (open, non-manifold or overlapping meshes).
+ */
+#define SDV_SIGN_AUTO 2
+
+/**
+ * `sdv_encode_options.sign`: repair, then generalised winding numbers.
+ */
+#define SDV_SIGN_WINDING 3
 
 /**
  * `sdv_encode_options.entropy`: adaptive binary arithmetic coding (the default).
@@ -158,7 +169,7 @@ typedef struct sdv_encode_options {
    */
   size_t max_bytes;
   /**
-   * `SDV_SIGN_PSEUDONORMAL` (default) or `SDV_SIGN_PAPER`.
+   * `SDV_SIGN_AUTO` (default), `SDV_SIGN_PSEUDONORMAL`, `SDV_SIGN_PAPER` or `SDV_SIGN_WINDING`.
    */
   uint32_t sign;
   /**

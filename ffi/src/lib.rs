@@ -20,10 +20,15 @@ use std::sync::atomic::{AtomicU32, Ordering};
 /// library refuses a caller whose major differs from its own or whose minor is newer.
 pub const SDV_ABI_VERSION: u32 = 0x0100;
 
-/// `sdv_encode_options.sign`: angle-weighted pseudonormals (the default).
+/// `sdv_encode_options.sign`: angle-weighted pseudonormals (exact for closed manifolds).
 pub const SDV_SIGN_PSEUDONORMAL: u32 = 0;
 /// `sdv_encode_options.sign`: the paper's sign rules.
 pub const SDV_SIGN_PAPER: u32 = 1;
+/// `sdv_encode_options.sign` (the default): repair the mesh, then pseudonormals where they are
+/// exact and generalised winding numbers otherwise (open, non-manifold or overlapping meshes).
+pub const SDV_SIGN_AUTO: u32 = 2;
+/// `sdv_encode_options.sign`: repair, then generalised winding numbers.
+pub const SDV_SIGN_WINDING: u32 = 3;
 /// `sdv_encode_options.entropy`: adaptive binary arithmetic coding (the default).
 pub const SDV_ENTROPY_ARITHMETIC: u32 = 0;
 /// `sdv_encode_options.entropy`: raw decision bits, deflated (for comparison).
@@ -113,7 +118,7 @@ pub struct sdv_encode_options {
     /// Largest file size in bytes: the payload is cut to fit; 0 for no limit. Default 0. A
     /// limit below the size of the file's headers (about 1 KB) is `SDV_ERR_INVALID`.
     pub max_bytes: usize,
-    /// `SDV_SIGN_PSEUDONORMAL` (default) or `SDV_SIGN_PAPER`.
+    /// `SDV_SIGN_AUTO` (default), `SDV_SIGN_PSEUDONORMAL`, `SDV_SIGN_PAPER` or `SDV_SIGN_WINDING`.
     pub sign: u32,
     /// `SDV_ENTROPY_ARITHMETIC` (default) or `SDV_ENTROPY_RAW_DEFLATE`.
     pub entropy: u32,
@@ -563,7 +568,7 @@ pub unsafe extern "C" fn sdv_encode_options_init(
             resolution: 128,
             cell: 0.0,
             max_bytes: 0,
-            sign: SDV_SIGN_PSEUDONORMAL,
+            sign: SDV_SIGN_AUTO,
             entropy: SDV_ENTROPY_ARITHMETIC,
             quant: 1.0 / 64.0,
         };
@@ -586,6 +591,8 @@ fn encode_options(o: &sdv_encode_options) -> R<EncodeOptions> {
     let sign = match o.sign {
         SDV_SIGN_PSEUDONORMAL => Signing::Pseudonormal,
         SDV_SIGN_PAPER => Signing::Paper,
+        SDV_SIGN_AUTO => Signing::Auto,
+        SDV_SIGN_WINDING => Signing::Winding,
         s => return Err(bad(format!("opts: sign {s} is not an SDV_SIGN_ value"))),
     };
     let entropy = match o.entropy {
