@@ -223,9 +223,13 @@ fn valid() -> Vec<(&'static str, &'static str, Vec<u8>)> {
         "box_24x8x5.sdv",
         "box in a non-cubic 24x8x5 grid, steps 5, explicit shifts",
         field([24, 8, 5], |x, y, z| {
-            let q = [(x - 11.5).abs() - 8.0, (y - 3.5).abs() - 2.0, (z - 2.0).abs() - 1.2];
-            let out = (q[0].max(0.0).powi(2) + q[1].max(0.0).powi(2) + q[2].max(0.0).powi(2))
-                .sqrt();
+            let q = [
+                (x - 11.5).abs() - 8.0,
+                (y - 3.5).abs() - 2.0,
+                (z - 2.0).abs() - 1.2,
+            ];
+            let out =
+                (q[0].max(0.0).powi(2) + q[1].max(0.0).powi(2) + q[2].max(0.0).powi(2)).sqrt();
             out + q[0].max(q[1]).max(q[2]).min(0.0)
         }),
         EncodeOptions {
@@ -267,6 +271,17 @@ fn valid() -> Vec<(&'static str, &'static str, Vec<u8>)> {
         field([6, 5, 4], sphere([2.5, 2.0, 1.5], 1.8)),
         opts(Some(0)),
     );
+    add(
+        "tiny.sdv",
+        "plane x = 1.3 in 4x2x2, 3 steps, q = h/4, no thresholding or weighting (spec/example.md)",
+        field([4, 2, 2], |x, y, z| x - 1.3 + 0.2 * y - 0.1 * z),
+        EncodeOptions {
+            quant: 0.25,
+            threshold: ThresholdMode::None,
+            weighting: Weighting::None,
+            ..opts(Some(3))
+        },
+    );
     let mesh = octahedron(4.0, 1.3);
     let mo = EncodeOptions {
         sizing: Sizing::Resolution(15),
@@ -297,7 +312,11 @@ fn accept(base: &[u8], sphere_vol: &Volume<f32>) -> Vec<(&'static str, &'static 
     )
     .unwrap()
     .0;
-    v.push(("no_passes.sdv", "empty PASS and DATA: decodes to zero", none));
+    v.push((
+        "no_passes.sdv",
+        "empty PASS and DATA: decodes to zero",
+        none,
+    ));
     let cut = encode_volume(
         sphere_vol,
         &EncodeOptions {
@@ -376,12 +395,7 @@ fn fail(base: &[u8]) -> Vec<(&'static str, &'static str, &'static str, Vec<u8>)>
     ));
     let mut c = split(base);
     c.swap(1, 2);
-    v.push((
-        "xorder.sdv",
-        "Invalid",
-        "PASS before BAND",
-        join(&c),
-    ));
+    v.push(("xorder.sdv", "Invalid", "PASS before BAND", join(&c)));
     let mut c = split(base);
     let m = c.remove(find(&c, b"meta"));
     c.push(m);
@@ -403,7 +417,9 @@ fn fail(base: &[u8]) -> Vec<(&'static str, &'static str, &'static str, Vec<u8>)>
         "xdims_zero.sdv",
         "Invalid",
         "dims[1] = 0",
-        edit(base, b"HEAD", |d| d[8..12].copy_from_slice(&0u32.to_le_bytes())),
+        edit(base, b"HEAD", |d| {
+            d[8..12].copy_from_slice(&0u32.to_le_bytes())
+        }),
     ));
     v.push((
         "xsteps.sdv",
@@ -449,7 +465,9 @@ fn fail(base: &[u8]) -> Vec<(&'static str, &'static str, &'static str, Vec<u8>)>
         "xpass_decrease.sdv",
         "Invalid",
         "PASS entry 4 end below entry 3",
-        edit(base, b"PASS", |d| d[36..40].copy_from_slice(&0u32.to_le_bytes())),
+        edit(base, b"PASS", |d| {
+            d[36..40].copy_from_slice(&0u32.to_le_bytes())
+        }),
     ));
     let mut b = base.to_vec();
     b.push(0);
@@ -499,13 +517,17 @@ fn fail(base: &[u8]) -> Vec<(&'static str, &'static str, &'static str, Vec<u8>)>
         "xcell.sdv",
         "Invalid",
         "cell = 0",
-        edit(base, b"HEAD", |d| d[40..48].copy_from_slice(&0f64.to_le_bytes())),
+        edit(base, b"HEAD", |d| {
+            d[40..48].copy_from_slice(&0f64.to_le_bytes())
+        }),
     ));
     v.push((
         "xquant_nan.sdv",
         "Invalid",
         "quant_step NaN",
-        edit(base, b"HEAD", |d| d[48..56].copy_from_slice(&f64::NAN.to_le_bytes())),
+        edit(base, b"HEAD", |d| {
+            d[48..56].copy_from_slice(&f64::NAN.to_le_bytes())
+        }),
     ));
     v.push((
         "xtop_plane.sdv",
