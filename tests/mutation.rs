@@ -107,7 +107,10 @@ fn mutated_vectors_never_panic() {
         match catch_unwind(AssertUnwindSafe(|| exercise(&m))) {
             Ok(Ok(())) => ok += 1,
             Ok(Err(_)) => err += 1,
-            Err(_) => panic!("round {round}: a mutation of {na} panicked ({} bytes)", m.len()),
+            Err(_) => panic!(
+                "round {round}: a mutation of {na} panicked ({} bytes)",
+                m.len()
+            ),
         }
     }
     // both outcomes occur: the mutations reach the payload decoder and the checks
@@ -134,4 +137,32 @@ fn every_truncation_inside_data_decodes() {
             assert!(Decoder::open(&bytes[..n]).is_err(), "{name} cut at {n}");
         }
     }
+}
+
+/// Inputs the fuzzers found (fuzz/regressions/README.md): each must open and decode without
+/// a panic, and the passes a prefix decodes in full must equal the whole file's.
+#[test]
+fn fuzz_regressions() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fuzz/regressions");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_none_or(|x| x != "sdv") {
+            continue;
+        }
+        n += 1;
+        let bytes = std::fs::read(&p).unwrap();
+        let _ = exercise(&bytes);
+        let Ok(whole) = Decoder::open(&bytes) else {
+            continue;
+        };
+        for cut in whole.payload_offset()..=bytes.len() {
+            let d = Decoder::open(&bytes[..cut]).unwrap();
+            let k = d.decode_coefficients(Budget::All).unwrap().passes_complete;
+            let a = d.decode_coefficients(Budget::Passes(k)).unwrap();
+            let b = whole.decode_coefficients(Budget::Passes(k)).unwrap();
+            assert!(a.coeffs == b.coeffs, "{}: cut {cut}, pass {k}", p.display());
+        }
+    }
+    assert!(n >= 1, "no regression files in {}", dir.display());
 }

@@ -1,6 +1,6 @@
 //! Decode fed in random chunk sizes equals decode of the whole: the input is a file (after
 //! two bytes that choose the chunk sizes); each growing prefix that reaches the payload
-//! decodes, its complete passes equal the whole file's, and the last prefix is the whole.
+//! decodes, the passes it decodes in full equal the whole file's, and the last prefix is the whole.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
@@ -29,11 +29,9 @@ fuzz_target!(|data: &[u8]| {
         let part = d
             .decode_coefficients(Budget::All)
             .expect("a prefix decodes");
-        let k = d
-            .passes()
-            .iter()
-            .take_while(|p| p.end as usize <= d.payload_present())
-            .count();
+        // The passes the prefix decoded in full (not those with `end <= have`: a corrupt pass
+        // may read past its `end`, spec/SDV.md 13.11) are the whole file's.
+        let k = part.passes_complete;
         let a = d.decode_coefficients(Budget::Passes(k)).unwrap();
         let b = whole.decode_coefficients(Budget::Passes(k)).unwrap();
         assert!(
