@@ -172,7 +172,10 @@ fn python() -> PathBuf {
         .args(["-c", "import numpy"])
         .status()
         .unwrap();
-    assert!(ok.success(), "numpy is not installed in .venv-spec: run tests/run.sh");
+    assert!(
+        ok.success(),
+        "numpy is not installed in .venv-spec: run tests/run.sh"
+    );
     py
 }
 
@@ -209,7 +212,11 @@ fn reference_decoder_agrees_on_a_fresh_mesh_file() {
         .output()
         .unwrap();
     std::fs::remove_file(&path).unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     let got: Vec<&str> = text
         .lines()
@@ -226,4 +233,78 @@ fn reference_decoder_agrees_on_a_fresh_mesh_file() {
             "pass boundary {k}"
         );
     }
+}
+
+/// Differential check on seeded corruptions of the vectors: the reference decoder reports the
+/// same error class as libsdv, or, when both accept, the same maximal decoding (13.11).
+#[test]
+fn reference_decoder_agrees_on_corrupted_vectors() {
+    let py = python();
+    let mut names: Vec<String> = std::fs::read_dir(vectors())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.ends_with(".sdv") && !n.starts_with('x'))
+        .collect();
+    names.sort();
+    let tmp = std::env::temp_dir().join(format!("sdv-corrupt-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).unwrap();
+    let mut state = 0x0123_4567_89AB_CDEFu64;
+    let mut rnd = |n: usize| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state % n.max(1) as u64) as usize
+    };
+    let mut entries = Vec::new();
+    for round in 0..240 {
+        let name = &names[round % names.len()];
+        let mut b = std::fs::read(vectors().join(name)).unwrap();
+        match round % 4 {
+            // a bit flip anywhere (mostly caught by a CRC)
+            0 => {
+                let i = rnd(b.len());
+                b[i] ^= 1 << rnd(8);
+            }
+            // a cut anywhere
+            1 => b.truncate(rnd(b.len())),
+            // corrupt payload bytes with DATA's CRC cut off, so that the coder sees them
+            _ => {
+                let d = Decoder::open(&b).unwrap();
+                let (off, have) = (d.payload_offset(), d.payload_present());
+                b.truncate(off + have);
+                if have > 0 {
+                    for _ in 0..1 + rnd(3) {
+                        let i = off + rnd(have);
+                        b[i] ^= 1 << rnd(8);
+                    }
+                }
+            }
+        }
+        let file = format!("m{round:03}.sdv");
+        std::fs::write(tmp.join(&file), &b).unwrap();
+        let e = match read(&b) {
+            Ok(h) => serde_json::json!({"file": file, "expect": "ok", "all_hash": h}),
+            Err(e) => serde_json::json!({"file": file, "expect": class(&e)}),
+        };
+        entries.push(e);
+    }
+    let oks = entries.iter().filter(|e| e["expect"] == "ok").count();
+    assert!(oks > 100 && oks < 230, "{oks} of 240 corruptions accepted");
+    let m = serde_json::json!({ "vectors": entries });
+    std::fs::write(tmp.join("manifest.json"), m.to_string()).unwrap();
+    let out = Command::new(py)
+        .arg(root().join("spec/reference/sdv_ref.py"))
+        .arg("--manifest")
+        .arg(&tmp)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && text.contains(" 0 failures"),
+        "reference and libsdv disagree (files kept in {}):\n{text}{}",
+        tmp.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::remove_dir_all(&tmp).unwrap();
 }

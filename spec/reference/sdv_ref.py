@@ -304,12 +304,18 @@ class RawDecoder:
     """Section 13.10: deflated raw bits."""
 
     def __init__(self, payload):
+        # Inflate byte by byte, so that a corrupt stream still yields the bits inflated
+        # before the error (those decisions are determined; the rest are not).
         z = zlib.decompressobj(-15)
-        try:
-            self.bits = z.decompress(bytes(payload))
-        except zlib.error:
-            # a corrupt stream: the bits inflated before the error are all we have
-            self.bits = b""
+        out = bytearray()
+        for i in range(len(payload)):
+            try:
+                out += z.decompress(payload[i : i + 1])
+            except zlib.error:
+                break
+            if z.eof:
+                break
+        self.bits = bytes(out)
         self.bit = 0
 
     def begin_pass(self):
@@ -672,6 +678,12 @@ def check_manifest(d):
                     if e.cls != v["expect"]:
                         print(f"FAIL {v['file']}: {e}, expected {v['expect']}")
                         bad += 1
+                continue
+            if "all_hash" in v:
+                _, h = decode(buf)
+                if h[0] != v["all_hash"]:
+                    print(f"FAIL {v['file']}: maximal decoding differs")
+                    bad += 1
                 continue
             info, hs = decode(buf, every_pass=True)
             if hs != v["pass_hashes"]:
