@@ -140,7 +140,8 @@ fn every_truncation_inside_data_decodes() {
 }
 
 /// Inputs the fuzzers found (fuzz/regressions/README.md): each must open and decode without
-/// a panic, and the passes a prefix decodes in full must equal the whole file's.
+/// a panic or an error once they reach the payload; for a complete file, the passes a
+/// prefix decodes in full must equal the whole file's.
 #[test]
 fn fuzz_regressions() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fuzz/regressions");
@@ -156,6 +157,13 @@ fn fuzz_regressions() {
         let Ok(whole) = Decoder::open(&bytes) else {
             continue;
         };
+        if whole.truncated() {
+            // a corrupt payload whose CRC is cut: decoding must only not fail (13.11)
+            for cut in whole.payload_offset()..=bytes.len() {
+                exercise(&bytes[..cut]).unwrap();
+            }
+            continue;
+        }
         for cut in whole.payload_offset()..=bytes.len() {
             let d = Decoder::open(&bytes[..cut]).unwrap();
             let k = d.decode_coefficients(Budget::All).unwrap().passes_complete;

@@ -29,13 +29,14 @@ fuzz_target!(|data: &[u8]| {
         let part = d
             .decode_coefficients(Budget::All)
             .expect("a prefix decodes");
-        // The passes the prefix decoded in full (not those with `end <= have`: a corrupt pass
-        // may read past its `end`, spec/SDV.md 13.11) are the whole file's.
+        // The passes the prefix decoded in full equal the whole file's when the payload is
+        // the one the encoder wrote: the whole file is complete, so its CRC checked that. A
+        // corrupt payload in a truncated file has no such guarantee (spec/SDV.md 13.11).
         let k = part.passes_complete;
         let a = d.decode_coefficients(Budget::Passes(k)).unwrap();
         let b = whole.decode_coefficients(Budget::Passes(k)).unwrap();
         assert!(
-            a.coeffs == b.coeffs,
+            whole.truncated() || a.coeffs == b.coeffs,
             "prefix {n_cut}: pass {k} differs from the whole"
         );
         if n_cut == file.len() {
