@@ -393,6 +393,15 @@ fn fail(base: &[u8]) -> Vec<(&'static str, &'static str, &'static str, Vec<u8>)>
         "version_major 2",
         edit(base, b"HEAD", |d| d[0] = 2),
     ));
+    v.push((
+        "xmajor_long_head.sdv",
+        "NotSupported",
+        "version_major 2 with a 100-byte HEAD: the major is read before the length is judged",
+        edit(base, b"HEAD", |d| {
+            d[0] = 2;
+            d.resize(100, 0);
+        }),
+    ));
     let mut c = split(base);
     c.swap(1, 2);
     v.push(("xorder.sdv", "Invalid", "PASS before BAND", join(&c)));
