@@ -387,6 +387,14 @@ fn fail(base: &[u8]) -> Vec<(&'static str, &'static str, &'static str, Vec<u8>)>
         "unknown critical chunk QUUX",
         join(&c),
     ));
+    let mut c = split(base);
+    c.insert(0, (*b"QUUX", vec![1, 2, 3]));
+    v.push((
+        "xcritical_first.sdv",
+        "Invalid",
+        "unknown critical chunk before HEAD: the first chunk must be HEAD (4.3)",
+        join(&c),
+    ));
     v.push((
         "xmajor.sdv",
         "NotSupported",

@@ -85,6 +85,8 @@ def parse(buf):
         name = tag.decode("ascii")
         critical = tag[0] <= 0x5A
         dstart = pos + 8
+        if pos == 8 and name != "HEAD":
+            raise invalid(f"chunk {name} at 8: the first chunk must be HEAD")
         if critical and name not in ("HEAD", "BAND", "PASS", "DATA"):
             raise SdvError("NotSupported", f"unknown critical chunk {name} at {pos}")
         # order (4.3)
