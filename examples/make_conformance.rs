@@ -143,6 +143,16 @@ pub fn decoded_hash(bytes: &[u8], budget: Budget) -> libsdv::Result<String> {
     Ok(volume_hash(&vol))
 }
 
+/// Hashes of the complete decoding at every coarser level `1..=S/3` (section 12.2): the
+/// low-pass block `e_{3l}` after undoing steps `S − 1 … 3l`, x fastest.
+pub fn level_hashes(bytes: &[u8]) -> libsdv::Result<Vec<String>> {
+    let d = Decoder::open(bytes)?;
+    let c = d.decode_coefficients(Budget::All)?;
+    Ok((1..=d.levels())
+        .map(|l| volume_hash(&lifting::inverse_to(&c.coeffs, d.layout(), l).0))
+        .collect())
+}
+
 /// Hashes at every pass boundary 0..=P, and at a few payload prefixes.
 fn hashes(bytes: &[u8]) -> (Value, Value) {
     let d = Decoder::open(bytes).unwrap();
@@ -587,6 +597,7 @@ pub fn generate(dir: &Path) -> std::io::Result<()> {
                 "top_plane": h.top_plane, "passes": d.passes().len(),
                 "truncated": d.truncated(), "bytes": bytes.len(),
                 "pass_hashes": passes, "prefix_hashes": prefixes,
+                "level_hashes": level_hashes(&bytes).unwrap(),
             }));
             std::fs::write(dir.join(name), &bytes)?;
         }
@@ -605,6 +616,8 @@ pub fn generate(dir: &Path) -> std::io::Result<()> {
                  x fastest (dims[0]*dims[1]*dims[2]*4 bytes)",
         "pass_hashes": "entry k: the hash after decoding the first k passes (k = 0 .. passes)",
         "prefix_hashes": "the hash after decoding the first `bytes` payload bytes (section 13.11)",
+        "level_hashes": "entry l-1: the hash of the complete decoding at level l = 1 .. steps/3 \
+                         (section 12.2: the block e_3l after undoing steps S-1 .. 3l)",
         "expect": "ok, or the error class a reader must report (section 11)",
         "generator": "cargo run --release --example make_conformance",
         "vectors": entries,

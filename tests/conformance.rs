@@ -82,6 +82,16 @@ fn rust_decoder_matches_the_manifest() {
                 failures.push(format!("{name}: pass boundary {k} differs"));
             }
         }
+        let levels: Vec<String> = v["level_hashes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|h| h.as_str().unwrap().to_string())
+            .collect();
+        assert_eq!(levels.len(), d.levels(), "{name}: level count");
+        if gen::level_hashes(&bytes).unwrap() != levels {
+            failures.push(format!("{name}: a coarser level differs"));
+        }
         for p in v["prefix_hashes"].as_array().unwrap() {
             let n = p["bytes"].as_u64().unwrap() as usize;
             let h = gen::decoded_hash(&bytes, Budget::Bytes(d.payload_offset() + n)).unwrap();

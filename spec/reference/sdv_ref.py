@@ -593,17 +593,22 @@ def inverse_line(c):
     return x
 
 
-def inverse(coeffs, head):
-    """Undoes the steps S-1 .. 0 of section 12 on the coefficient volume (x fastest)."""
+def inverse(coeffs, head, level=0):
+    """Undoes the steps S-1 .. 3*level of section 12 on the coefficient volume (x fastest);
+    for level > 0 returns the block e_{3*level} (section 12.2), x fastest."""
     nx, ny, nz = head["dims"]
     v = coeffs.reshape(nz, ny, nx).copy()  # v[z, y, x]
-    for j in range(head["steps"] - 1, -1, -1):
+    stop = 3 * level
+    for j in range(head["steps"] - 1, stop - 1, -1):
         a = j % 3
         e = head["extents"][j]
         blk = v[: e[2], : e[1], : e[0]]
         ax = 2 - a  # numpy axis of spec axis a
         moved = np.moveaxis(blk, ax, -1)
         v[: e[2], : e[1], : e[0]] = np.moveaxis(inverse_line(moved), -1, ax)
+    if level:
+        e = head["extents"][stop] if stop < head["steps"] else head["regions"][-1][2]
+        v = v[: e[2], : e[1], : e[0]]
     return v.reshape(-1)
 
 
@@ -657,8 +662,11 @@ def decode(buf, max_passes=None, prefix=None, every_pass=False):
             hashes += hashes[-1:] * (count + 1 - len(hashes))
     if not every_pass:
         snapshot()
+    coeffs = st.coefficients(head["dims"])
+    levels = [volume_hash(inverse(coeffs, head, l)) for l in range(1, head["steps"] // 3 + 1)]
     info = dict(passes=len(passes), decoded=done, truncated=f["truncated"],
-                have=len(f["payload"]), total=f["total"], payload_offset=f["payload_offset"])
+                have=len(f["payload"]), total=f["total"], payload_offset=f["payload_offset"],
+                levels=levels)
     return info, hashes
 
 
@@ -694,6 +702,11 @@ def check_manifest(d):
                       f"{len(hs)} vs {len(v['pass_hashes'])})")
                 bad += 1
                 continue
+            if "level_hashes" in v:
+                info, _ = decode(buf)
+                if info["levels"] != v["level_hashes"]:
+                    print(f"FAIL {v['file']}: coarser levels differ")
+                    bad += 1
             for pr in v.get("prefix_hashes", []):
                 _, h = decode(buf, prefix=pr["bytes"])
                 if h[0] != pr["sha256"]:
