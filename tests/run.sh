@@ -41,4 +41,13 @@ if ! .venv-blender/bin/python -c "import bpy" >/dev/null 2>&1; then
     .venv-blender/bin/python -c "import bpy; print('bpy', bpy.app.version_string)"
 fi
 
+# Python 3 with numpy for the reference decoder (spec/reference, tests/conformance.rs).
+if [ ! -x .venv-spec/bin/python ]; then
+  python3 -m venv .venv-spec || {
+    rm -rf .venv-spec
+    apt-get update -q && apt-get install -y -q python3-venv
+    python3 -m venv .venv-spec
+  }
+fi
+.venv-spec/bin/python -c 'import numpy' 2>/dev/null || .venv-spec/bin/pip install -q numpy
 cargo test --release --workspace
