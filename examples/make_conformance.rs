@@ -5,7 +5,7 @@
 
 use libsdv::codec::{encode_mesh, encode_volume, Budget, Decoder, EncodeOptions, Weighting};
 use libsdv::coder::Entropy;
-use libsdv::distance::SignMethod;
+use libsdv::distance::Signing;
 use libsdv::threshold::ThresholdMode;
 use libsdv::volume::Sizing;
 use libsdv::wavelet::{lifting, Layout};
@@ -295,7 +295,7 @@ fn valid() -> Vec<(&'static str, &'static str, Vec<u8>)> {
     let mesh = octahedron(4.0, 1.3);
     let mo = EncodeOptions {
         sizing: Sizing::Resolution(15),
-        sign: SignMethod::Paper,
+        sign: Signing::Paper,
         ..opts(None)
     };
     v.push((
