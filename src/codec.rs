@@ -301,13 +301,59 @@ pub struct Decoded {
     pub complete: bool,
 }
 
+/// What a decoder may allocate: a file whose grid exceeds these is refused before anything is
+/// allocated for it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limits {
+    /// Most samples in the full-resolution grid.
+    pub max_samples: usize,
+    /// Most bytes of working memory (about [`DECODE_BYTES_PER_SAMPLE`] per sample).
+    pub max_memory: u64,
+}
+
+/// Working memory of a decode, per sample of the full grid: the coefficients, the coder's
+/// per-coefficient state and lists, the coarse copy and the distances.
+pub const DECODE_BYTES_PER_SAMPLE: u64 = 32;
+
+impl Default for Limits {
+    /// 2^28 samples (a 645³ grid), and at most 8 GiB or the memory available, whichever is less.
+    fn default() -> Self {
+        let avail = crate::volume::available_memory().unwrap_or(u64::MAX);
+        Limits {
+            max_samples: 1 << 28,
+            max_memory: avail.min(8 << 30),
+        }
+    }
+}
+
 impl Decoder {
     /// Reads and checks the headers of `bytes`, which may be any prefix of a file that
-    /// reaches the payload.
+    /// reaches the payload, within the default [`Limits`].
     pub fn open(bytes: &[u8]) -> Result<Decoder> {
+        Decoder::open_with(bytes, &Limits::default())
+    }
+
+    /// [`Decoder::open`] within `limits`.
+    pub fn open_with(bytes: &[u8], limits: &Limits) -> Result<Decoder> {
         let read = format::read(bytes)?;
         let layout = read.file.header.validate()?;
         quantize::check_step(read.file.header.quant_step)?;
+        let [nx, ny, nz] = read.file.header.dims;
+        let n = nx as u64 * ny as u64 * nz as u64;
+        if n > limits.max_samples as u64 {
+            return Err(Error::TooLarge(format!(
+                "grid {nx}x{ny}x{nz} has {n} samples; this decoder's limit is {}",
+                limits.max_samples
+            )));
+        }
+        let need = n.saturating_mul(DECODE_BYTES_PER_SAMPLE);
+        if need > limits.max_memory {
+            return Err(Error::TooLarge(format!(
+                "grid {nx}x{ny}x{nz} needs about {} MiB to decode; the limit is {} MiB",
+                need >> 20,
+                limits.max_memory >> 20
+            )));
+        }
         Ok(Decoder { read, layout })
     }
 

@@ -217,3 +217,24 @@ fn psnr_target_gives_the_shortest_file_that_reaches_it() {
     let c = compare(&mesh, &extract_mesh(&d.volume), &metric).unwrap();
     assert!((c.psnr - reached).abs() < 1e-9);
 }
+
+/// A tiny file that declares a huge grid is refused before anything is allocated for it.
+#[test]
+fn decoder_limits_refuse_huge_grids_before_allocating() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/known/dims_1200_cubed.sdv");
+    let bytes = std::fs::read(path).unwrap();
+    assert!(bytes.len() < 2000);
+    let err = Decoder::open(&bytes).unwrap_err();
+    assert!(matches!(err, libsdv::Error::TooLarge(_)), "{err}");
+    assert!(err.to_string().contains("1200x1200x1200"), "{err}");
+    // A small grid passes the same limits, and a tighter limit refuses it.
+    let mesh = data("eight_cgal.off");
+    let (ok, _) = encode_mesh(&mesh, &options(32)).unwrap();
+    assert!(Decoder::open(&ok).is_ok());
+    let tight = libsdv::codec::Limits {
+        max_samples: 1000,
+        max_memory: u64::MAX,
+    };
+    assert!(Decoder::open_with(&ok, &tight).is_err());
+}
