@@ -88,7 +88,8 @@ def sdv_series(name, path, res, entropy, tmp, samples, weighting="surface"):
         if " 0 triangles" in log:
             continue
         points.append({"bytes": b, "psnr": psnr(path, dec, samples), "pass_end": b in ends})
-    return {"size": size, "pass_ends": ends, "points": points}
+    payload_ends = [e - info["payload_offset"] for e in ends]
+    return {"size": size, "pass_ends": ends, "payload_ends": payload_ends, "points": points}
 
 
 def draco_series(path, tmp, samples):
@@ -229,7 +230,7 @@ def report(name, r):
         b = kb * 1000
         print(f"| {kb} KB | {at_budget(ours, b):.2f} | {at_budget(r['sdv_plain_order']['points'], b):.2f}"
               f" | {at_budget(r['raw_deflate']['points'], b):.2f} |")
-    a, w = r["sdv"]["pass_ends"], r["raw_deflate"]["pass_ends"]
+    a, w = r["sdv"]["payload_ends"], r["raw_deflate"]["payload_ends"]
     ratios = [1 - x / y for x, y in zip(a, w) if y > 0]
     if ratios:
         print(f"\narithmetic vs raw+deflate at equal pass: {100 * min(ratios):.1f} % to "
