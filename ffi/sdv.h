@@ -33,7 +33,8 @@
 #define SDV_ABI_VERSION 256
 
 /**
- * `sdv_encode_options.sign`: angle-weighted pseudonormals (exact for closed manifolds).
+ * `sdv_encode_options.sign` (the default): angle-weighted pseudonormals (exact for closed
+ * manifolds; the surface passes through every face of an open mesh too).
  */
 #define SDV_SIGN_PSEUDONORMAL 0
 
@@ -43,8 +44,9 @@
 #define SDV_SIGN_PAPER 1
 
 /**
- * `sdv_encode_options.sign` (the default): repair the mesh, then pseudonormals where they are
- * exact and generalised winding numbers otherwise (open, non-manifold or overlapping meshes).
+ * `sdv_encode_options.sign`: repair the mesh, then pseudonormals where they are exact and
+ * generalised winding numbers otherwise (open, non-manifold or overlapping meshes: the solid
+ * they bound, so faces inside it or loose sheets are left out).
  */
 #define SDV_SIGN_AUTO 2
 
@@ -169,7 +171,7 @@ typedef struct sdv_encode_options {
    */
   size_t max_bytes;
   /**
-   * `SDV_SIGN_AUTO` (default), `SDV_SIGN_PSEUDONORMAL`, `SDV_SIGN_PAPER` or `SDV_SIGN_WINDING`.
+   * `SDV_SIGN_PSEUDONORMAL` (default), `SDV_SIGN_PAPER`, `SDV_SIGN_AUTO` or `SDV_SIGN_WINDING`.
    */
   uint32_t sign;
   /**

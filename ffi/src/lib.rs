@@ -20,12 +20,14 @@ use std::sync::atomic::{AtomicU32, Ordering};
 /// library refuses a caller whose major differs from its own or whose minor is newer.
 pub const SDV_ABI_VERSION: u32 = 0x0100;
 
-/// `sdv_encode_options.sign`: angle-weighted pseudonormals (exact for closed manifolds).
+/// `sdv_encode_options.sign` (the default): angle-weighted pseudonormals (exact for closed
+/// manifolds; the surface passes through every face of an open mesh too).
 pub const SDV_SIGN_PSEUDONORMAL: u32 = 0;
 /// `sdv_encode_options.sign`: the paper's sign rules.
 pub const SDV_SIGN_PAPER: u32 = 1;
-/// `sdv_encode_options.sign` (the default): repair the mesh, then pseudonormals where they are
-/// exact and generalised winding numbers otherwise (open, non-manifold or overlapping meshes).
+/// `sdv_encode_options.sign`: repair the mesh, then pseudonormals where they are exact and
+/// generalised winding numbers otherwise (open, non-manifold or overlapping meshes: the solid
+/// they bound, so faces inside it or loose sheets are left out).
 pub const SDV_SIGN_AUTO: u32 = 2;
 /// `sdv_encode_options.sign`: repair, then generalised winding numbers.
 pub const SDV_SIGN_WINDING: u32 = 3;
@@ -118,7 +120,7 @@ pub struct sdv_encode_options {
     /// Largest file size in bytes: the payload is cut to fit; 0 for no limit. Default 0. A
     /// limit below the size of the file's headers (about 1 KB) is `SDV_ERR_INVALID`.
     pub max_bytes: usize,
-    /// `SDV_SIGN_AUTO` (default), `SDV_SIGN_PSEUDONORMAL`, `SDV_SIGN_PAPER` or `SDV_SIGN_WINDING`.
+    /// `SDV_SIGN_PSEUDONORMAL` (default), `SDV_SIGN_PAPER`, `SDV_SIGN_AUTO` or `SDV_SIGN_WINDING`.
     pub sign: u32,
     /// `SDV_ENTROPY_ARITHMETIC` (default) or `SDV_ENTROPY_RAW_DEFLATE`.
     pub entropy: u32,
@@ -564,16 +566,21 @@ pub unsafe extern "C" fn sdv_encode_options_init(
     guard("sdv_encode_options_init", || {
         let opts = handle_mut(opts, "opts")?;
         check_abi(abi_version)?;
-        *opts = sdv_encode_options {
-            resolution: 128,
-            cell: 0.0,
-            max_bytes: 0,
-            sign: SDV_SIGN_AUTO,
-            entropy: SDV_ENTROPY_ARITHMETIC,
-            quant: 1.0 / 64.0,
-        };
+        *opts = default_options();
         Ok(SDV_OK)
     })
+}
+
+/// The defaults `sdv_encode_options_init` writes, and that a NULL `opts` means.
+fn default_options() -> sdv_encode_options {
+    sdv_encode_options {
+        resolution: 128,
+        cell: 0.0,
+        max_bytes: 0,
+        sign: SDV_SIGN_PSEUDONORMAL,
+        entropy: SDV_ENTROPY_ARITHMETIC,
+        quant: 1.0 / 64.0,
+    }
 }
 
 fn encode_options(o: &sdv_encode_options) -> R<EncodeOptions> {
@@ -617,7 +624,7 @@ fn encode_options(o: &sdv_encode_options) -> R<EncodeOptions> {
 unsafe fn options_arg(opts: *const sdv_encode_options) -> R<EncodeOptions> {
     match opts.as_ref() {
         Some(o) => encode_options(o),
-        None => Ok(EncodeOptions::default()),
+        None => encode_options(&default_options()),
     }
 }
 

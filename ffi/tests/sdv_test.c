@@ -447,7 +447,7 @@ int main(int argc, char **argv) {
     test_bad_options(input);
 
     CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, &opts), SDV_OK);
-    CHECK(opts.resolution == 128 && opts.sign == SDV_SIGN_AUTO);
+    CHECK(opts.resolution == 128 && opts.sign == SDV_SIGN_PSEUDONORMAL);
     opts.resolution = 40;
     CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, sdv_mesh_positions(input),
                             sdv_mesh_vertex_count(input), sdv_mesh_indices(input),
