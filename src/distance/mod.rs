@@ -3,7 +3,7 @@
 //!
 //! - [`zero_set`]: zero-set initialisation for triangle meshes (IV.C) and the sign rules.
 //! - [`isosurface`]: zero-set initialisation for isosurfaces of scalar fields (IV.B).
-//! - [`propagate`]: the FIFO closest-point propagation over 26 neighbours (IV.A).
+//! - [`propagate`]: closest-point propagation over 26 neighbours (IV.A) by raster sweeps.
 
 pub mod exact;
 pub mod isosurface;
@@ -38,7 +38,8 @@ pub struct Field {
 }
 
 /// Bytes of working memory per sample during the transform (for the memory check).
-pub const BYTES_PER_SAMPLE: usize = 12 + 4 + 1 + 1 + 4 + 4 + 4;
+/// (The field, the closest-point coordinates the sweeps compare row by row, the volume.)
+pub const BYTES_PER_SAMPLE: usize = 12 + 4 + 1 + 1 + 4 + 12 + 4;
 
 impl Field {
     /// Every sample far (`d = max float`) and unsigned (paper IV.A, first line).
@@ -57,9 +58,10 @@ impl Field {
 
     /// The signed distances: `sign * sqrt(d2)`.
     pub fn to_volume(&self) -> Volume<f32> {
+        use rayon::prelude::*;
         let data = self
             .d2
-            .iter()
+            .par_iter()
             .zip(&self.sign)
             .map(|(&d2, &s)| {
                 let d = if d2 == f32::MAX { f32::MAX } else { d2.sqrt() };
@@ -107,7 +109,10 @@ pub struct DistanceStats {
     /// The mesh was wound inward (negative signed volume), so all signs were flipped.
     pub flipped: bool,
     pub time_zero_set: Duration,
+    /// Propagation and signing.
     pub time_propagation: Duration,
+    /// Of `time_propagation`, the closest-point sweeps alone.
+    pub time_sweep: Duration,
     /// The rule that signed the volume (for [`Signing::Auto`], the one it chose).
     pub signing: Signing,
     /// Why [`Signing::Auto`] chose it.
@@ -322,14 +327,14 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
     let t0 = Instant::now();
     let method = signing.method().unwrap_or(SignMethod::Pseudonormal);
     let signs = sign::SignRule::new(mesh, method);
-    let queue = zero_set::initialise(mesh, &signs, &mut field);
-    stats.zero_set = queue.len();
-    let band = queue.clone();
+    let band = zero_set::initialise(mesh, &signs, &mut field);
+    stats.zero_set = band.len();
     stats.ambiguous = field.amb.iter().filter(|&&a| a).count();
     stats.time_zero_set = t0.elapsed();
 
     let t1 = Instant::now();
-    stats.updates = propagate::propagate(&mut field, queue);
+    stats.updates = propagate::propagate(&mut field);
+    stats.time_sweep = t1.elapsed();
     let mut winding_sign = false;
     match signing {
         Signing::Paper => stats.resolved_by_majority = propagate::resolve_signs(&mut field),
@@ -405,7 +410,7 @@ pub fn field_distance(
     let t1 = Instant::now();
     // Signs are known everywhere from the field; propagation only carries closest points.
     let signs = field.sign.clone();
-    stats.updates = propagate::propagate(&mut field, queue);
+    stats.updates = propagate::propagate(&mut field);
     field.sign = signs;
     stats.time_propagation = t1.elapsed();
     let outside_zero_set = (grid.len() - stats.zero_set).max(1);

@@ -1,8 +1,9 @@
-//! Closest-point propagation with a plain FIFO queue over 26 neighbours (paper IV.A).
+//! Closest-point propagation over 26 neighbours (paper IV.A) by raster sweeps, and the sign
+//! rules that follow it.
 
 use super::Field;
 use crate::Grid;
-use std::collections::VecDeque;
+use rayon::prelude::*;
 
 /// Calls `f` with the linear index of every 26-neighbour of sample `s` inside the grid.
 #[inline]
@@ -27,53 +28,373 @@ pub fn for_each_neighbour(grid: &Grid, s: usize, mut f: impl FnMut(usize)) {
     }
 }
 
-/// Propagates closest points from the queued zero set to every sample: a neighbour `t` of `s`
-/// takes `cp(s)` when it is nearer than `d(t)`, and then also the sign of `s` when `s` has an
-/// unambiguous one (the paper's pseudo-code prints the sign copy outside this `if`; it belongs
-/// inside). Returns the number of closest-point updates.
-pub fn propagate(field: &mut Field, zero_set: Vec<u32>) -> u64 {
-    let grid = field.grid;
-    let mut queued = vec![false; grid.len()];
-    for &s in &zero_set {
-        queued[s as usize] = true;
+/// Closest points (coordinates and squared distance), features and travelling signs of a run
+/// of samples, one array per component so that whole rows are compared at once. The sign is
+/// the one that travels with the closest point (0 for none; ambiguous samples carry 0).
+struct Rows<'a> {
+    x: &'a mut [f32],
+    y: &'a mut [f32],
+    z: &'a mut [f32],
+    d2: &'a mut [f32],
+    feature: &'a mut [u32],
+    sign: &'a mut [i8],
+}
+
+/// The same, read-only: the row or plane a step takes from.
+#[derive(Clone, Copy)]
+struct RowsRef<'a> {
+    x: &'a [f32],
+    y: &'a [f32],
+    z: &'a [f32],
+    feature: &'a [u32],
+    sign: &'a [i8],
+}
+
+impl<'a> Rows<'a> {
+    fn len(&self) -> usize {
+        self.d2.len()
     }
-    let mut queue: VecDeque<u32> = zero_set.into();
-    let mut updates = 0u64;
-    let [nx, ny, nz] = grid.dims;
-    let (o, h) = (grid.origin, grid.h);
-    while let Some(s) = queue.pop_front() {
-        let s = s as usize;
-        queued[s] = false;
-        let cp = field.cp[s].map(|c| c as f64);
-        let sign = if field.amb[s] { 0 } else { field.sign[s] };
-        let (i, j, k) = (s % nx, (s / nx) % ny, s / (nx * ny));
-        for kk in k.saturating_sub(1)..=(k + 1).min(nz - 1) {
-            let dz = o[2] + h * kk as f64 - cp[2];
-            for jj in j.saturating_sub(1)..=(j + 1).min(ny - 1) {
-                let dy = o[1] + h * jj as f64 - cp[1];
-                let dyz = dy * dy + dz * dz;
-                let row = nx * (jj + ny * kk);
-                for ii in i.saturating_sub(1)..=(i + 1).min(nx - 1) {
-                    let t = ii + row;
-                    let dx = o[0] + h * ii as f64 - cp[0];
-                    let d2 = (dx * dx + dyz) as f32;
-                    if d2 < field.d2[t] {
-                        field.d2[t] = d2;
-                        field.cp[t] = field.cp[s];
-                        field.feature[t] = field.feature[s];
-                        if sign != 0 {
-                            field.sign[t] = sign;
-                            field.amb[t] = false;
-                        }
-                        updates += 1;
-                        if !queued[t] {
-                            queued[t] = true;
-                            queue.push_back(t as u32);
-                        }
-                    }
-                }
-            }
+
+    /// The samples `r` of this run, mutably.
+    fn sub(&mut self, r: std::ops::Range<usize>) -> Rows<'_> {
+        Rows {
+            x: &mut self.x[r.clone()],
+            y: &mut self.y[r.clone()],
+            z: &mut self.z[r.clone()],
+            d2: &mut self.d2[r.clone()],
+            feature: &mut self.feature[r.clone()],
+            sign: &mut self.sign[r],
         }
+    }
+
+    /// The samples before `mid` read-only and those from `mid` on mutably.
+    fn split(self, mid: usize) -> (RowsRef<'a>, Rows<'a>) {
+        let (xa, xb) = self.x.split_at_mut(mid);
+        let (ya, yb) = self.y.split_at_mut(mid);
+        let (za, zb) = self.z.split_at_mut(mid);
+        let (_, db) = self.d2.split_at_mut(mid);
+        let (fa, fb) = self.feature.split_at_mut(mid);
+        let (sa, sb) = self.sign.split_at_mut(mid);
+        let a = RowsRef {
+            x: xa,
+            y: ya,
+            z: za,
+            feature: fa,
+            sign: sa,
+        };
+        let b = Rows {
+            x: xb,
+            y: yb,
+            z: zb,
+            d2: db,
+            feature: fb,
+            sign: sb,
+        };
+        (a, b)
+    }
+
+    /// The samples from `mid` on read-only and those before `mid` mutably.
+    fn split_high(self, mid: usize) -> (RowsRef<'a>, Rows<'a>) {
+        let (xa, xb) = self.x.split_at_mut(mid);
+        let (ya, yb) = self.y.split_at_mut(mid);
+        let (za, zb) = self.z.split_at_mut(mid);
+        let (da, _) = self.d2.split_at_mut(mid);
+        let (fa, fb) = self.feature.split_at_mut(mid);
+        let (sa, sb) = self.sign.split_at_mut(mid);
+        let b = RowsRef {
+            x: xb,
+            y: yb,
+            z: zb,
+            feature: fb,
+            sign: sb,
+        };
+        let a = Rows {
+            x: xa,
+            y: ya,
+            z: za,
+            d2: da,
+            feature: fa,
+            sign: sa,
+        };
+        (b, a)
+    }
+    /// Sample `t` at `q` tries the closest point of sample `s` of the same run.
+    #[inline(always)]
+    fn pull(&mut self, t: usize, q: [f32; 3], s: usize) -> u64 {
+        let (cx, cy, cz) = (self.x[s], self.y[s], self.z[s]);
+        let (dx, dy, dz) = (q[0] - cx, q[1] - cy, q[2] - cz);
+        let d2 = dx * dx + dy * dy + dz * dz;
+        if d2 < self.d2[t] {
+            self.x[t] = cx;
+            self.y[t] = cy;
+            self.z[t] = cz;
+            self.d2[t] = d2;
+            self.feature[t] = self.feature[s];
+            let g = self.sign[s];
+            if g != 0 {
+                self.sign[t] = g;
+            }
+            1
+        } else {
+            0
+        }
+    }
+}
+
+impl<'a> RowsRef<'a> {
+    fn sub(&self, r: std::ops::Range<usize>) -> RowsRef<'a> {
+        RowsRef {
+            x: &self.x[r.clone()],
+            y: &self.y[r.clone()],
+            z: &self.z[r.clone()],
+            feature: &self.feature[r.clone()],
+            sign: &self.sign[r],
+        }
+    }
+}
+
+/// Every sample `i` of `dst` (at `(qx[i], qy, qz)`) tries the closest point of sample `i` of
+/// `src`. Returns the updates.
+fn offer_row(dst: &mut Rows, src: RowsRef, qx: &[f32], qy: f32, qz: f32) -> u64 {
+    let n = dst.len();
+    offer_kernel(
+        &mut dst.x[..n],
+        &mut dst.y[..n],
+        &mut dst.z[..n],
+        &mut dst.d2[..n],
+        &mut dst.feature[..n],
+        &mut dst.sign[..n],
+        [&src.x[..n], &src.y[..n], &src.z[..n]],
+        &src.feature[..n],
+        &src.sign[..n],
+        &qx[..n],
+        qy,
+        qz,
+    ) as u64
+}
+
+/// The body of [`offer_row`], branch-free and with every array a separate argument (so the
+/// compiler knows they do not overlap and compares whole rows at once).
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn offer_kernel(
+    x: &mut [f32],
+    y: &mut [f32],
+    z: &mut [f32],
+    d2: &mut [f32],
+    f: &mut [u32],
+    g: &mut [i8],
+    [sx, sy, sz]: [&[f32]; 3],
+    sf: &[u32],
+    ss: &[i8],
+    qx: &[f32],
+    qy: f32,
+    qz: f32,
+) -> u32 {
+    let n = d2.len();
+    let (x, y, z, f, g) = (
+        &mut x[..n],
+        &mut y[..n],
+        &mut z[..n],
+        &mut f[..n],
+        &mut g[..n],
+    );
+    let (sx, sy, sz, sf, ss, qx) = (&sx[..n], &sy[..n], &sz[..n], &sf[..n], &ss[..n], &qx[..n]);
+    let blend = |m: u32, a: f32, b: f32| f32::from_bits((a.to_bits() & m) | (b.to_bits() & !m));
+    let mut u = 0u32;
+    for i in 0..n {
+        let (dx, dy, dz) = (qx[i] - sx[i], qy - sy[i], qz - sz[i]);
+        let e = dx * dx + dy * dy + dz * dz;
+        let m = 0u32.wrapping_sub((e < d2[i]) as u32);
+        x[i] = blend(m, sx[i], x[i]);
+        y[i] = blend(m, sy[i], y[i]);
+        z[i] = blend(m, sz[i], z[i]);
+        d2[i] = blend(m, e, d2[i]);
+        f[i] = (sf[i] & m) | (f[i] & !m);
+        let ms = m as i8 & -((ss[i] != 0) as i8);
+        g[i] = (ss[i] & ms) | (g[i] & !ms);
+        u += m & 1;
+    }
+    u
+}
+
+/// Row `dst` (samples at `qx`, `qy`, `qz`) tries the three samples of row `src` that are its
+/// x-neighbours: `i − 1`, `i`, `i + 1`, in that order.
+fn offer_three(dst: &mut Rows, src: RowsRef, qx: &[f32], qy: f32, qz: f32) -> u64 {
+    let n = dst.len();
+    if n < 2 {
+        return offer_row(dst, src, qx, qy, qz);
+    }
+    offer_row(&mut dst.sub(1..n), src.sub(0..n - 1), &qx[1..], qy, qz)
+        + offer_row(dst, src, qx, qy, qz)
+        + offer_row(&mut dst.sub(0..n - 1), src.sub(1..n), &qx[..n - 1], qy, qz)
+}
+
+/// Sample positions along each axis.
+struct Axes {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+}
+
+/// The in-plane sweeps of plane `k` (paper IV.A, reordered): rows in increasing y, each first
+/// trying the three samples of the row before it, then forward and backward along x; then the
+/// same in decreasing y. Returns the updates.
+fn sweep_plane(p: &mut Rows, ax: &Axes, nx: usize, ny: usize, k: usize) -> u64 {
+    let z = ax.z[k];
+    let mut u = 0;
+    let along_x = |p: &mut Rows, j: usize| {
+        let y = ax.y[j];
+        let mut u = 0;
+        for i in 1..nx {
+            u += p.pull(i, [ax.x[i], y, z], i - 1);
+        }
+        for i in (0..nx - 1).rev() {
+            u += p.pull(i, [ax.x[i], y, z], i + 1);
+        }
+        u
+    };
+    for j in 0..ny {
+        let mut two = p.sub(j.saturating_sub(1) * nx..(j + 1) * nx);
+        if j > 0 {
+            let (src, mut dst) = two.split(nx);
+            u += offer_three(&mut dst, src, &ax.x, ax.y[j], z);
+            u += along_x(&mut dst, j);
+        } else {
+            u += along_x(&mut two, j);
+        }
+    }
+    for j in (0..ny).rev() {
+        let mut two = p.sub(j * nx..(j + 2).min(ny) * nx);
+        if j + 1 < ny {
+            let (src, mut dst) = two.split_high(nx);
+            u += offer_three(&mut dst, src, &ax.x, ax.y[j], z);
+            u += along_x(&mut dst, j);
+        } else {
+            u += along_x(&mut two, j);
+        }
+    }
+    u
+}
+
+/// The z step into rows `j0..` of plane `k` (`cur`) from the adjacent plane `src`: each sample
+/// tries its nine neighbours there, row by row.
+fn step_z(
+    cur: &mut Rows,
+    src: RowsRef,
+    ax: &Axes,
+    nx: usize,
+    ny: usize,
+    j0: usize,
+    k: usize,
+) -> u64 {
+    let z = ax.z[k];
+    let rows = cur.len() / nx;
+    let mut u = 0;
+    for r in 0..rows {
+        let j = j0 + r;
+        let mut dst = cur.sub(r * nx..(r + 1) * nx);
+        for jj in j.saturating_sub(1)..=(j + 1).min(ny - 1) {
+            u += offer_three(&mut dst, src.sub(jj * nx..(jj + 1) * nx), &ax.x, ax.y[j], z);
+        }
+    }
+    u
+}
+
+/// Propagates closest points from the zero set already in `field` to every sample (paper
+/// IV.A), by raster sweeps instead of the paper's FIFO queue: a sample takes a neighbour's
+/// closest point when it is nearer, and with it the neighbour's sign when that has one
+/// (ambiguous samples carry none). Two passes, planes in increasing z then in decreasing z;
+/// in each, a plane first tries the nine neighbours of every sample in the plane before it
+/// (rows in parallel), then is swept within itself ([`sweep_plane`]). Every neighbour
+/// direction is visited in a cache-friendly order; the result does not depend on the thread
+/// count. Returns the number of closest-point updates.
+pub fn propagate(field: &mut Field) -> u64 {
+    let grid = field.grid;
+    let [nx, ny, nz] = grid.dims;
+    if grid.is_empty() {
+        return 0;
+    }
+    let (o, h) = (grid.origin, grid.h);
+    let line = |n: usize, a: usize| {
+        (0..n)
+            .map(|i| (o[a] + h * i as f64) as f32)
+            .collect::<Vec<_>>()
+    };
+    let ax = Axes {
+        x: line(nx, 0),
+        y: line(ny, 1),
+        z: line(nz, 2),
+    };
+    // Samples not reached yet offer a closest point at infinity, which nothing takes.
+    let axis = |a: usize| -> Vec<f32> {
+        field
+            .cp
+            .par_iter()
+            .zip(&field.d2)
+            .map(|(c, &d2)| if d2 == f32::MAX { f32::INFINITY } else { c[a] })
+            .collect()
+    };
+    let (mut x, mut y, mut z) = (axis(0), axis(1), axis(2));
+    let mut all = Rows {
+        x: &mut x,
+        y: &mut y,
+        z: &mut z,
+        d2: &mut field.d2,
+        feature: &mut field.feature,
+        sign: &mut field.sign,
+    };
+    let plane = nx * ny;
+    let rows_per_task = ny.div_ceil(8).max(1);
+    let mut updates = 0u64;
+    for down in [false, true] {
+        for n in 0..nz {
+            let k = if down { nz - 1 - n } else { n };
+            if n > 0 {
+                let lo = if down { k } else { k - 1 };
+                let two = all.sub(lo * plane..(lo + 2) * plane);
+                let (src, cur) = if down {
+                    two.split_high(plane)
+                } else {
+                    two.split(plane)
+                };
+                let chunk = nx * rows_per_task;
+                updates += (
+                    cur.x.par_chunks_mut(chunk),
+                    cur.y.par_chunks_mut(chunk),
+                    cur.z.par_chunks_mut(chunk),
+                    cur.d2.par_chunks_mut(chunk),
+                    cur.feature.par_chunks_mut(chunk),
+                    cur.sign.par_chunks_mut(chunk),
+                )
+                    .into_par_iter()
+                    .enumerate()
+                    .map(|(c, (x, y, z, d2, feature, sign))| {
+                        let mut p = Rows {
+                            x,
+                            y,
+                            z,
+                            d2,
+                            feature,
+                            sign,
+                        };
+                        step_z(&mut p, src, &ax, nx, ny, c * rows_per_task, k)
+                    })
+                    .sum::<u64>();
+            }
+            let mut p = all.sub(k * plane..(k + 1) * plane);
+            updates += sweep_plane(&mut p, &ax, nx, ny, k);
+        }
+    }
+    // Back into the field; a sample never reached (no zero set) keeps the origin as its
+    // placeholder closest point. An ambiguous sample stays so only if no sign reached it.
+    field.cp.par_iter_mut().enumerate().for_each(|(s, c)| {
+        if x[s].is_finite() {
+            *c = [x[s], y[s], z[s]];
+        }
+    });
+    for (a, &s) in field.amb.iter_mut().zip(&field.sign) {
+        *a = *a && s == 0;
     }
     updates
 }
@@ -128,43 +449,129 @@ pub fn resolve_signs(field: &mut Field) -> usize {
 /// Signs every sample outside the zero set `band` by region: the samples outside the band fall
 /// into 26-connected regions that never cross the surface (a 26-neighbour step that crosses it
 /// has both ends in the band), so each region takes the majority sign of the band samples it
-/// touches. Far samples thus never inherit a sign through a closest point from across the
-/// surface. Returns the number of samples signed this way.
+/// touches (each band sample counted once per region sample next to it). Far samples thus
+/// never inherit a sign through a closest point from across the surface. Regions are found as
+/// x-runs joined by union-find over the neighbouring rows. Returns the number of samples
+/// signed this way.
 pub fn sign_regions(field: &mut Field, band: &[u32]) -> usize {
     let grid = field.grid;
+    let [nx, ny, nz] = grid.dims;
     let n = grid.len();
     let mut in_band = vec![false; n];
     for &s in band {
         in_band[s as usize] = true;
     }
-    let mut visited = vec![false; n];
-    let mut stack = Vec::new();
-    let mut members = Vec::new();
-    let mut signed = 0;
-    for start in 0..n {
-        if in_band[start] || visited[start] {
+    // Maximal runs of non-band samples along x, row by row: `runs[row_start[r]..row_start[r + 1]]`
+    // as (first i, one past the last i).
+    let rows = ny * nz;
+    let mut row_start = Vec::with_capacity(rows + 1);
+    let mut runs: Vec<(u32, u32)> = Vec::new();
+    for r in 0..rows {
+        row_start.push(runs.len() as u32);
+        let row = &in_band[r * nx..(r + 1) * nx];
+        let mut i = 0;
+        while i < nx {
+            if row[i] {
+                i += 1;
+                continue;
+            }
+            let a = i;
+            while i < nx && !row[i] {
+                i += 1;
+            }
+            runs.push((a as u32, i as u32));
+        }
+    }
+    row_start.push(runs.len() as u32);
+    let row_runs = |r: usize| row_start[r] as usize..row_start[r + 1] as usize;
+
+    // Join runs of the earlier neighbouring rows whose samples are 26-adjacent.
+    let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
+    for k in 0..nz {
+        for j in 0..ny {
+            let r = j + ny * k;
+            let mut earlier = [usize::MAX; 4];
+            if j > 0 {
+                earlier[0] = r - 1;
+            }
+            if k > 0 {
+                let below = r - ny;
+                earlier[1] = below;
+                if j > 0 {
+                    earlier[2] = below - 1;
+                }
+                if j + 1 < ny {
+                    earlier[3] = below + 1;
+                }
+            }
+            for &q in earlier.iter().filter(|&&q| q != usize::MAX) {
+                let (mut a, b) = (row_runs(q).start, row_runs(q).end);
+                for u in row_runs(r) {
+                    let (lo, hi) = runs[u];
+                    // Runs of row q that end before `lo - 1` cannot touch this one or later ones.
+                    while a < b && runs[a].1 < lo {
+                        a += 1;
+                    }
+                    let mut v = a;
+                    while v < b && runs[v].0 <= hi {
+                        union(&mut parent, u as u32, v as u32);
+                        v += 1;
+                    }
+                }
+            }
+        }
+    }
+    let root: Vec<u32> = (0..runs.len() as u32)
+        .map(|u| find(&mut parent, u))
+        .collect();
+
+    // Votes: each band sample adds its sign once per non-band 26-neighbour.
+    let run_of = |t: usize| -> usize {
+        let (i, r) = (t % nx, t / nx);
+        let rr = row_runs(r);
+        let at = runs[rr.clone()].partition_point(|&(_, e)| e as usize <= i);
+        rr.start + at
+    };
+    let mut votes = vec![0i64; runs.len()];
+    for &b in band {
+        let b = b as usize;
+        let v = field.sign[b] as i64;
+        if v == 0 {
             continue;
         }
-        visited[start] = true;
-        stack.push(start);
-        members.clear();
-        let mut votes = 0i64;
-        while let Some(s) = stack.pop() {
-            members.push(s);
-            for_each_neighbour(&grid, s, |t| {
-                if in_band[t] {
-                    votes += field.sign[t] as i64;
-                } else if !visited[t] {
-                    visited[t] = true;
-                    stack.push(t);
-                }
-            });
+        for_each_neighbour(&grid, b, |t| {
+            if !in_band[t] {
+                votes[root[run_of(t)] as usize] += v;
+            }
+        });
+    }
+    let mut signed = 0;
+    for (r, w) in row_start.windows(2).enumerate() {
+        for u in w[0] as usize..w[1] as usize {
+            let (a, e) = runs[u];
+            let v = if votes[root[u] as usize] < 0 { -1 } else { 1 };
+            field.sign[r * nx + a as usize..r * nx + e as usize].fill(v);
+            signed += (e - a) as usize;
         }
-        let v = if votes < 0 { -1 } else { 1 };
-        for &s in &members {
-            field.sign[s] = v;
-        }
-        signed += members.len();
     }
     signed
+}
+
+/// Union-find root of `u`, halving the path.
+fn find(parent: &mut [u32], mut u: u32) -> u32 {
+    while parent[u as usize] != u {
+        let g = parent[parent[u as usize] as usize];
+        parent[u as usize] = g;
+        u = g;
+    }
+    u
+}
+
+/// Joins the sets of `u` and `v` under the smaller root (deterministic).
+fn union(parent: &mut [u32], u: u32, v: u32) {
+    let (a, b) = (find(parent, u), find(parent, v));
+    if a != b {
+        let (lo, hi) = (a.min(b), a.max(b));
+        parent[hi as usize] = lo;
+    }
 }

@@ -1,62 +1,140 @@
-//! Zero-set initialisation for triangle meshes (paper IV.C).
+//! Zero-set initialisation for triangle meshes (paper IV.C), parallel over z-slabs.
 
-use super::sign::{Sign, SignRule};
+use super::sign::{decode_feature, feature_code, Sign, SignRule};
 use super::Field;
-use crate::geometry::{closest_point_triangle, dist2, widen};
+use crate::geometry::{closest_point_triangle, cross, dist2, dot, sub, widen};
 use crate::Mesh;
+use rayon::prelude::*;
+
+/// Planes of samples per slab task.
+const SLAB: usize = 4;
 
 /// For every triangle, every sample of every cell its bounding box touches gets the exact
 /// closest point on that triangle when it lies within `sqrt(3)·h` and is nearer than what the
-/// sample has; the sign follows the rule. Returns the zero-set samples (the initial queue) in
-/// increasing index order.
+/// sample has (ties keep the lower-numbered triangle); the sign follows the rule for the final
+/// closest feature. Returns the zero-set samples (the initial queue) in increasing index order.
+///
+/// The triangles are binned into slabs of [`SLAB`] z-planes; each slab is one task that owns
+/// its part of the field and visits its triangles in increasing order, so the result is the
+/// sequential one whatever the thread count.
 pub fn initialise(mesh: &Mesh, rule: &SignRule, field: &mut Field) -> Vec<u32> {
     let grid = field.grid;
     let band2 = 3.0 * grid.h * grid.h;
-    let mut in_set = vec![false; grid.len()];
-    for (t, tri) in mesh.triangles.iter().enumerate() {
-        let [a, b, c] = tri.map(|v| widen(mesh.positions[v as usize]));
-        let mut lo = [0usize; 3];
-        let mut hi = [0usize; 3];
-        for ax in 0..3 {
-            let min = a[ax].min(b[ax]).min(c[ax]);
-            let max = a[ax].max(b[ax]).max(c[ax]);
-            let top = (grid.dims[ax] - 1) as f64;
-            let l = ((min - grid.origin[ax]) / grid.h).floor().clamp(0.0, top);
-            let h = ((max - grid.origin[ax]) / grid.h).floor() + 1.0;
-            lo[ax] = l as usize;
-            hi[ax] = h.clamp(0.0, top) as usize;
+    let [nx, ny, nz] = grid.dims;
+    if grid.is_empty() {
+        return Vec::new();
+    }
+    let corners = |t: usize| mesh.triangles[t].map(|v| widen(mesh.positions[v as usize]));
+    // Sample box of each triangle: lo[ax]..=hi[ax].
+    let boxes: Vec<[[u32; 3]; 2]> = (0..mesh.triangles.len())
+        .into_par_iter()
+        .map(|t| {
+            let [a, b, c] = corners(t);
+            let mut lo = [0u32; 3];
+            let mut hi = [0u32; 3];
+            for ax in 0..3 {
+                let min = a[ax].min(b[ax]).min(c[ax]);
+                let max = a[ax].max(b[ax]).max(c[ax]);
+                let top = (grid.dims[ax] - 1) as f64;
+                let l = ((min - grid.origin[ax]) / grid.h).floor().clamp(0.0, top);
+                let h = ((max - grid.origin[ax]) / grid.h).floor() + 1.0;
+                lo[ax] = l as u32;
+                hi[ax] = h.clamp(0.0, top) as u32;
+            }
+            [lo, hi]
+        })
+        .collect();
+
+    // Triangles of each slab, in increasing order (CSR).
+    let slabs = nz.div_ceil(SLAB);
+    let mut start = vec![0u32; slabs + 1];
+    for [lo, hi] in &boxes {
+        for s in lo[2] as usize / SLAB..=hi[2] as usize / SLAB {
+            start[s + 1] += 1;
         }
-        for k in lo[2]..=hi[2] {
-            for j in lo[1]..=hi[1] {
-                for i in lo[0]..=hi[0] {
-                    let s = grid.position(i, j, k);
-                    let (cp, feature) = closest_point_triangle(s, a, b, c);
-                    let d2 = dist2(s, cp);
-                    let idx = grid.index(i, j, k);
-                    if d2 <= band2 && d2 < field.d2[idx] as f64 {
-                        field.cp[idx] = cp.map(|x| x as f32);
-                        field.d2[idx] = d2 as f32;
-                        field.feature[idx] = super::sign::feature_code(t, feature);
-                        match rule.sign(mesh, s, cp, t, feature) {
-                            Sign::Known(v) => {
-                                field.sign[idx] = v;
-                                field.amb[idx] = false;
+    }
+    for s in 0..slabs {
+        start[s + 1] += start[s];
+    }
+    let mut fill = start.clone();
+    let mut members = vec![0u32; start[slabs] as usize];
+    for (t, [lo, hi]) in boxes.iter().enumerate() {
+        for s in lo[2] as usize / SLAB..=hi[2] as usize / SLAB {
+            members[fill[s] as usize] = t as u32;
+            fill[s] += 1;
+        }
+    }
+
+    let plane = nx * ny;
+    let chunk = plane * SLAB;
+    let parts: Vec<Vec<u32>> = (
+        field.d2.par_chunks_mut(chunk),
+        field.cp.par_chunks_mut(chunk),
+        field.feature.par_chunks_mut(chunk),
+        field.sign.par_chunks_mut(chunk),
+        field.amb.par_chunks_mut(chunk),
+    )
+        .into_par_iter()
+        .enumerate()
+        .map(|(slab, (d2s, cps, features, signs, ambs))| {
+            let k0 = slab * SLAB;
+            let k1 = k0 + d2s.len() / plane; // exclusive
+            let base = k0 * plane;
+            let mut in_set = vec![false; d2s.len()];
+            for &t in &members[start[slab] as usize..start[slab + 1] as usize] {
+                let t = t as usize;
+                let [a, b, c] = corners(t);
+                let [lo, hi] = boxes[t];
+                // A sample farther from the triangle's plane than the band is farther from
+                // the triangle too: skip it before the exact closest point (a small margin
+                // keeps rounding from skipping a sample the exact test would take).
+                let nrm = cross(sub(b, a), sub(c, a));
+                let len2 = dot(nrm, nrm);
+                let cut = band2 * len2 * (1.0 + 1e-6);
+                let (ka, kb) = ((lo[2] as usize).max(k0), (hi[2] as usize).min(k1 - 1));
+                for k in ka..=kb {
+                    for j in lo[1] as usize..=hi[1] as usize {
+                        for i in lo[0] as usize..=hi[0] as usize {
+                            let s = grid.position(i, j, k);
+                            let off = dot(nrm, sub(s, a));
+                            if off * off > cut {
+                                continue;
                             }
-                            Sign::Ambiguous => {
-                                field.sign[idx] = 0;
-                                field.amb[idx] = true;
+                            let (cp, feature) = closest_point_triangle(s, a, b, c);
+                            let d2 = dist2(s, cp);
+                            let idx = grid.index(i, j, k) - base;
+                            if d2 <= band2 && d2 < d2s[idx] as f64 {
+                                cps[idx] = cp.map(|x| x as f32);
+                                d2s[idx] = d2 as f32;
+                                features[idx] = feature_code(t, feature);
+                                in_set[idx] = true;
                             }
                         }
-                        in_set[idx] = true;
                     }
                 }
             }
-        }
-    }
-    in_set
-        .iter()
-        .enumerate()
-        .filter(|(_, &q)| q)
-        .map(|(i, _)| i as u32)
-        .collect()
+            // Signs from the final closest feature (recomputed exactly in f64).
+            let mut zero = Vec::new();
+            for (idx, _) in in_set.iter().enumerate().filter(|(_, &q)| q) {
+                let g = base + idx;
+                let s = grid.position(g % nx, (g / nx) % ny, g / plane);
+                let (t, _) = decode_feature(features[idx]);
+                let [a, b, c] = corners(t);
+                let (cp, feature) = closest_point_triangle(s, a, b, c);
+                match rule.sign(mesh, s, cp, t, feature) {
+                    Sign::Known(v) => {
+                        signs[idx] = v;
+                        ambs[idx] = false;
+                    }
+                    Sign::Ambiguous => {
+                        signs[idx] = 0;
+                        ambs[idx] = true;
+                    }
+                }
+                zero.push(g as u32);
+            }
+            zero
+        })
+        .collect();
+    parts.concat()
 }
