@@ -12,7 +12,7 @@ const SLAB: usize = 4;
 /// For every triangle, every sample of every cell its bounding box touches gets the exact
 /// closest point on that triangle when it lies within `sqrt(3)·h` and is nearer than what the
 /// sample has (ties keep the lower-numbered triangle); the sign follows the rule for the final
-/// closest feature. Returns the zero-set samples (the initial queue) in increasing index order.
+/// closest feature. Returns the zero-set samples in increasing index order.
 ///
 /// The triangles are binned into slabs of [`SLAB`] z-planes; each slab is one task that owns
 /// its part of the field and visits its triangles in increasing order, so the result is the
