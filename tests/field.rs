@@ -2,7 +2,7 @@
 //! made-up files for the other formats and for malformed headers, and the isosurface codec.
 
 use libsdv::codec::{encode_volume, Budget, Decoder, EncodeOptions};
-use libsdv::distance::{field_distance, IsoOptions};
+use libsdv::distance::{field_distance, IsoOptions, ZeroSetRule};
 use libsdv::field::{self, raw::RawLayout, ScalarField, ScalarType};
 use libsdv::surface::{extract_mesh, topology};
 use std::io::Write;
@@ -347,30 +347,42 @@ fn malformed_headers_name_the_file_and_the_field() {
     }
 }
 
-/// Encodes the isosurface of `f` at `iso` on its own grid, decodes it completely, and checks
-/// that the components (and boundary) of the decoded surface are those of the field's own
-/// marching-cubes isosurface.
+/// Encodes the isosurface of `f` at `iso` on its own grid with each zero-set rule, decodes it
+/// completely, and checks that the components (and boundary) of the decoded surface are those of
+/// the field's own marching-cubes isosurface. Returns the components and the default rule's size.
 fn round_trip_components(f: &ScalarField, iso: f64) -> (usize, usize) {
     let reference = topology(&f.isosurface(iso as f32).unwrap());
     let grid = f.distance_grid(None).unwrap();
     assert_eq!(grid.dims, f.dims);
-    let (vol, stats) = field_distance(f, &grid, &IsoOptions { iso, newton: 0 }).unwrap();
-    assert!(stats.zero_set > 0);
-    let opts = EncodeOptions::default();
-    // Every quantised sample is on its side of the iso value.
-    let q = libsdv::wavelet::quantize::quantize(&vol.data, opts.quant * grid.h);
-    for (c, &v) in q.iter().zip(&f.data) {
-        assert_eq!(*c > 0, v as f64 >= iso);
+    let mut size = 0;
+    for rule in [ZeroSetRule::Linear, ZeroSetRule::Surface] {
+        let opts = IsoOptions {
+            rule,
+            ..IsoOptions::new(iso)
+        };
+        let (vol, stats) = field_distance(f, &grid, &opts).unwrap();
+        assert!(stats.zero_set > 0);
+        let opts = EncodeOptions::default();
+        // Every quantised sample is on its side of the iso value.
+        let q = libsdv::wavelet::quantize::quantize(&vol.data, opts.quant * grid.h);
+        for (c, &v) in q.iter().zip(&f.data) {
+            assert_eq!(*c > 0, v as f64 >= iso, "{rule:?}");
+        }
+        let (bytes, _) = encode_volume(&vol, &opts).unwrap();
+        let dec = Decoder::open(&bytes)
+            .unwrap()
+            .decode(Budget::All, 0)
+            .unwrap();
+        let decoded = topology(&extract_mesh(&dec.volume));
+        assert_eq!(decoded.components, reference.components, "{rule:?}");
+        assert_eq!(
+            decoded.boundary_edges > 0,
+            reference.boundary_edges > 0,
+            "{rule:?}"
+        );
+        size = bytes.len();
     }
-    let (bytes, _) = encode_volume(&vol, &opts).unwrap();
-    let dec = Decoder::open(&bytes)
-        .unwrap()
-        .decode(Budget::All, 0)
-        .unwrap();
-    let decoded = topology(&extract_mesh(&dec.volume));
-    assert_eq!(decoded.components, reference.components);
-    assert_eq!(decoded.boundary_edges > 0, reference.boundary_edges > 0);
-    (reference.components, bytes.len())
+    (reference.components, size)
 }
 
 #[test]
@@ -395,33 +407,38 @@ fn anisotropic_field_is_resampled_on_the_smallest_spacing() {
     f.spacing = [1.0, 1.0, 2.0];
     let grid = f.distance_grid(None).unwrap();
     assert_eq!((grid.h, grid.dims), (1.0, [64, 64, 127]));
-    let (vol, _) = field_distance(
-        &f,
-        &grid,
-        &IsoOptions {
+    let a = f.isosurface(150.0).unwrap();
+    // Linear with Newton steps, and the marching-cubes surface: (rule, newton, least PSNR).
+    for (rule, newton, least) in [
+        (ZeroSetRule::Linear, 2, 45.0),
+        (ZeroSetRule::Surface, 0, 45.0),
+    ] {
+        let opts = IsoOptions {
             iso: 150.0,
-            newton: 2,
-        },
-    )
-    .unwrap();
-    // Samples on the field's own slices keep the field's side; the surfaces agree closely.
-    for k in 0..64 {
-        for j in (0..64).step_by(7) {
-            for i in 0..64 {
-                let d = vol.get(i, j, 2 * k);
-                assert_eq!(d >= 0.0, f.get(i, j, k) >= 150.0);
+            newton,
+            rule,
+        };
+        let (vol, _) = field_distance(&f, &grid, &opts).unwrap();
+        // Samples on the field's own slices keep the field's side; the surfaces agree closely.
+        for k in 0..64 {
+            for j in (0..64).step_by(7) {
+                for i in 0..64 {
+                    let d = vol.get(i, j, 2 * k);
+                    assert_eq!(d >= 0.0, f.get(i, j, k) >= 150.0, "{rule:?}");
+                }
             }
         }
-    }
-    let a = f.isosurface(150.0).unwrap();
-    let b = extract_mesh(&vol);
-    let c = libsdv::metric::compare(&a, &b, &libsdv::metric::CompareOptions::default()).unwrap();
-    // Resampling and Newton steps move the surface by a fraction of a cell at most.
-    assert!(c.psnr > 45.0, "PSNR {}", c.psnr);
-    let (lo, hi) = a.bounds().unwrap();
-    let (lo2, hi2) = b.bounds().unwrap();
-    for ax in 0..3 {
-        assert!((lo[ax] - lo2[ax]).abs() < 1.0 && (hi[ax] - hi2[ax]).abs() < 1.0);
+        let b = extract_mesh(&vol);
+        let c =
+            libsdv::metric::compare(&a, &b, &libsdv::metric::CompareOptions::default()).unwrap();
+        // Resampling and Newton steps move the surface by a fraction of a cell at most.
+        eprintln!("{rule:?}: PSNR {}", c.psnr);
+        assert!(c.psnr > least, "{rule:?}: PSNR {}", c.psnr);
+        let (lo, hi) = a.bounds().unwrap();
+        let (lo2, hi2) = b.bounds().unwrap();
+        for ax in 0..3 {
+            assert!((lo[ax] - lo2[ax]).abs() < 1.0 && (hi[ax] - hi2[ax]).abs() < 1.0);
+        }
     }
 }
 

@@ -10,23 +10,55 @@
 //! diagonal, which the true surface cannot be) falls back to the nearest linear crossing on
 //! the grid edges from the sample to its 26 neighbours on the other side.
 //!
+//! [`ZeroSetRule::Surface`] (the default) instead takes the exact closest points on the field's
+//! own marching-cubes surface (the reference surface, [`ScalarField::isosurface`]), so that on
+//! the field's grid the decoded surface's edge crossings are the reference's wherever it is
+//! locally flat: the linearised rule puts the crossing of edge `a–b` at
+//! `d_a / (d_a − d_b)` with `d = (f − f0) / |∇f|`, off the field's linear crossing whenever the
+//! two gradient norms differ, and misses the one-voxel pieces of an anisotropic field.
+//!
 //! Sides: `f ≥ f0` is positive (the paper's `f > f0`, with equality on the positive side as
 //! marching cubes puts it), `f < f0` negative, so the decoded zero set and marching cubes of
 //! the field at `f0` agree on inside and outside. Every sample's sign is known from the field,
 //! so signs are not propagated.
 
+use super::sign::{SignMethod, SignRule};
 use super::Field;
 use crate::field::ScalarField;
 use crate::geometry::dist2;
+use crate::Result;
 use rayon::prelude::*;
+
+/// Where the zero set's closest points come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ZeroSetRule {
+    /// Exact closest points on the field's marching-cubes surface (the reference surface).
+    #[default]
+    Surface,
+    /// The paper's gradient-linearised closest points (IV.B), refined by `newton` steps.
+    Linear,
+}
 
 /// Options of the isosurface zero set.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IsoOptions {
     /// The iso value `f0`.
     pub iso: f64,
-    /// Newton iterations after the linearised step (0: the paper's single step).
+    /// Newton iterations after the linearised step (0: the paper's single step); only for
+    /// [`ZeroSetRule::Linear`].
     pub newton: usize,
+    pub rule: ZeroSetRule,
+}
+
+impl IsoOptions {
+    /// The default rule at `iso`.
+    pub fn new(iso: f64) -> IsoOptions {
+        IsoOptions {
+            iso,
+            newton: 0,
+            rule: ZeroSetRule::default(),
+        }
+    }
 }
 
 /// The field sampled on the distance grid, and each sample's side (`true`: `f ≥ f0`).
@@ -114,6 +146,64 @@ pub fn initialise(
         field.feature[s] = 0;
     }
     zero
+}
+
+/// [`ZeroSetRule::Surface`]: the zero set is every sample within `√3·h` of the field's
+/// marching-cubes surface (as for meshes, paper IV.C), with its exact closest point there.
+/// Signs come from the field (`values`), except at a sample off the field's own grid with an
+/// unambiguous pseudonormal sign: there it is the surface's side, so that sign and distance
+/// agree where trilinear interpolation and marching cubes of an anisotropic field disagree,
+/// and samples inside a one-voxel marching-cubes piece that interpolation misses keep it. Returns the zero set in increasing index order.
+pub fn initialise_surface(
+    scalar: &ScalarField,
+    values: &[f32],
+    iso: f64,
+    field: &mut Field,
+) -> Result<Vec<u32>> {
+    let grid = field.grid;
+    let [nx, ny, _] = grid.dims;
+    for (s, &v) in field.sign.iter_mut().zip(values) {
+        *s = if positive(v, iso) { 1 } else { -1 };
+    }
+    let mesh = scalar.isosurface(iso as f32)?;
+    if mesh.triangles.is_empty() {
+        return Ok(Vec::new());
+    }
+    let side = field.sign.clone();
+    let rule = SignRule::new(&mesh, SignMethod::Pseudonormal);
+    let zero = super::zero_set::initialise(&mesh, &rule, field);
+    // On the field's own samples the side is exact: it orients the surface's normals.
+    let on_field = |s: usize| {
+        let p = grid.position(s % nx, (s / nx) % ny, s / (nx * ny));
+        (0..3).all(|a| {
+            let u = (p[a] - scalar.origin[a]) / scalar.spacing[a];
+            (u - u.round()).abs() <= 1e-6
+        })
+    };
+    let mut agree = 0i64;
+    for &s in &zero {
+        let s = s as usize;
+        if field.d2[s] > 0.0 && on_field(s) {
+            agree += if field.sign[s] == side[s] { 1 } else { -1 };
+        }
+    }
+    let flip: i8 = if agree < 0 { -1 } else { 1 };
+    let tiny = (1e-6 * grid.h * grid.h) as f32;
+    for &s in &zero {
+        let s = s as usize;
+        let mesh_side = flip * field.sign[s];
+        field.sign[s] = if field.d2[s] > 0.0 && !field.amb[s] && !on_field(s) {
+            mesh_side
+        } else {
+            side[s]
+        };
+        field.amb[s] = false;
+        // A negative sample exactly on the surface stays strictly inside.
+        if field.sign[s] < 0 && field.d2[s] == 0.0 {
+            field.d2[s] = tiny;
+        }
+    }
+    Ok(zero)
 }
 
 /// The closest point of zero-set sample `s` (see the module documentation).
@@ -227,7 +317,11 @@ mod tests {
         assert_eq!(values, f.data);
         for newton in [0, 3] {
             let mut fld = Field::new(grid).unwrap();
-            let opts = IsoOptions { iso: 7.0, newton };
+            let opts = IsoOptions {
+                iso: 7.0,
+                newton,
+                rule: ZeroSetRule::Linear,
+            };
             let zero = initialise(&f, &values, &opts, &mut fld);
             assert!(zero.len() > 500);
             let c = 11.5;
@@ -246,6 +340,30 @@ mod tests {
     }
 
     #[test]
+    fn surface_closest_points_lie_on_the_marching_cubes_surface_with_the_fields_signs() {
+        let f = sphere(20, [1.0; 3]);
+        let grid = f.distance_grid(None).unwrap();
+        let values = resample(&f, &grid);
+        let mut fld = Field::new(grid).unwrap();
+        let zero = initialise_surface(&f, &values, 6.0, &mut fld).unwrap();
+        assert!(zero.len() > 300);
+        let mesh = f.isosurface(6.0).unwrap();
+        let bvh = crate::metric::Bvh::new(&mesh).unwrap();
+        for &s in &zero {
+            let s = s as usize;
+            let cp = fld.cp[s].map(|v| v as f64);
+            // The closest point is on the mesh, and as near as the mesh's own nearest point.
+            let c = bvh.closest(cp);
+            assert!(c.dist2 < 1e-8, "{}", c.dist2);
+            let p = grid.position(s % 20, (s / 20) % 20, s / 400);
+            let near = bvh.closest(p);
+            assert!((fld.d2[s] as f64 - near.dist2).abs() < 1e-4);
+            // On the field's own grid every sign is the field's.
+            assert_eq!(fld.sign[s] > 0, f.data[s] >= 6.0);
+        }
+    }
+
+    #[test]
     fn an_iso_value_outside_the_range_gives_no_zero_set() {
         let f = sphere(8, [1.0; 3]);
         let grid = f.distance_grid(None).unwrap();
@@ -257,6 +375,7 @@ mod tests {
             &IsoOptions {
                 iso: 100.0,
                 newton: 0,
+                rule: ZeroSetRule::Linear,
             },
             &mut fld,
         );

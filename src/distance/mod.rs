@@ -17,7 +17,7 @@ use crate::mesh::repair::{self, RepairReport};
 use crate::{Grid, Mesh, Result, Volume};
 use std::time::{Duration, Instant};
 
-pub use isosurface::IsoOptions;
+pub use isosurface::{IsoOptions, ZeroSetRule};
 pub use sign::SignMethod;
 pub use winding::FastWinding;
 
@@ -387,7 +387,14 @@ pub fn field_distance(
 
     let t0 = Instant::now();
     let values = isosurface::resample(scalar, grid);
-    let queue = isosurface::initialise(scalar, &values, opts, &mut field);
+    let queue = match opts.rule {
+        isosurface::ZeroSetRule::Linear => {
+            isosurface::initialise(scalar, &values, opts, &mut field)
+        }
+        isosurface::ZeroSetRule::Surface => {
+            isosurface::initialise_surface(scalar, &values, opts.iso, &mut field)?
+        }
+    };
     drop(values);
     if queue.is_empty() {
         let range = scalar

@@ -2,7 +2,7 @@
 
 use super::common::*;
 use super::isosurface::{print_field, FieldArgs};
-use libsdv::distance::{field_distance, IsoOptions};
+use libsdv::distance::{field_distance, IsoOptions, ZeroSetRule};
 
 /// Encode a mesh, or the isosurface of a volume (`--iso`), as a progressive .sdv file.
 #[derive(clap::Args)]
@@ -15,9 +15,15 @@ pub(crate) struct EncodeArgs {
     /// or --cell say otherwise (anisotropic fields: cell = the smallest spacing).
     #[arg(long)]
     pub(crate) iso: Option<f64>,
-    /// With --iso: Newton iterations refining each linearised closest point.
+    /// With --iso: Newton iterations refining each linearised closest point (implies
+    /// --zero-set linear).
     #[arg(long, default_value_t = 0, requires = "iso")]
     pub(crate) newton: usize,
+    /// With --iso: closest points on the field's own marching-cubes surface (surface, the
+    /// default: exact distances to the reference isosurface), or the paper's gradient-linearised
+    /// ones (linear, IV.B).
+    #[arg(long, value_enum, requires = "iso")]
+    pub(crate) zero_set: Option<ZeroSetArg>,
     #[command(flatten)]
     pub(crate) grid: GridArgs,
     #[command(flatten)]
@@ -55,6 +61,12 @@ pub(crate) fn run(args: EncodeArgs) -> Result<()> {
     finish(&vol, &opts, target, verify, &input, &output)
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum ZeroSetArg {
+    Surface,
+    Linear,
+}
+
 /// The PSNR asked for by `--psnr` or `--error`.
 fn target_psnr(c: &CodecArgs) -> Option<f64> {
     c.psnr.or(c.error.map(|e| 20.0 * (1.0 / e).log10()))
@@ -68,9 +80,16 @@ fn run_field(args: EncodeArgs, iso: f64) -> Result<()> {
         codec: c,
         field,
         newton,
+        zero_set,
         verify,
         ..
     } = args;
+    let rule = match zero_set {
+        Some(ZeroSetArg::Surface) => ZeroSetRule::Surface,
+        Some(ZeroSetArg::Linear) => ZeroSetRule::Linear,
+        None if newton > 0 => ZeroSetRule::Linear,
+        None => ZeroSetRule::Surface,
+    };
     let f = field.read(&input)?;
     print_field(&f);
     let sizing = (grid.resolution.is_some() || grid.cell.is_some()).then(|| grid.sizing());
@@ -79,14 +98,18 @@ fn run_field(args: EncodeArgs, iso: f64) -> Result<()> {
     let mut opts = encode_options(&grid, &c);
     opts.sign = Signing::Scalar;
     let (vol, stats) = stage("distance transform", || {
-        field_distance(&f, &g, &IsoOptions { iso, newton })
+        field_distance(&f, &g, &IsoOptions { iso, newton, rule })
     })
     .map_err(|e| named(&input, e))?;
     println!(
-        "distance      {:.3} s (zero set {:.3} s, {} samples, newton {newton}; propagation {:.3} s, {:.2} updates per sample)",
+        "distance      {:.3} s (zero set {:.3} s, {} samples, {}; propagation {:.3} s, {:.2} updates per sample)",
         (stats.time_zero_set + stats.time_propagation).as_secs_f64(),
         stats.time_zero_set.as_secs_f64(),
         stats.zero_set,
+        match rule {
+            ZeroSetRule::Surface => "closest points on the field's marching-cubes surface".into(),
+            ZeroSetRule::Linear => format!("linearised, newton {newton}"),
+        },
         stats.time_propagation.as_secs_f64(),
         stats.updates_per_sample
     );
