@@ -352,12 +352,16 @@ mod tests {
         for &s in &zero {
             let s = s as usize;
             let cp = fld.cp[s].map(|v| v as f64);
-            // The closest point is on the mesh, and as near as the mesh's own nearest point.
+            // The closest point is on the mesh and, within one cell of it (where every nearby
+            // triangle's cells reach the sample, IV.C), as near as the mesh's own nearest point.
             let c = bvh.closest(cp);
             assert!(c.dist2 < 1e-8, "{}", c.dist2);
             let p = grid.position(s % 20, (s / 20) % 20, s / 400);
             let near = bvh.closest(p);
-            assert!((fld.d2[s] as f64 - near.dist2).abs() < 1e-4);
+            assert!(fld.d2[s] as f64 >= near.dist2 - 1e-4);
+            if near.dist2 <= 1.0 {
+                assert!((fld.d2[s] as f64 - near.dist2).abs() < 1e-4);
+            }
             // On the field's own grid every sign is the field's.
             assert_eq!(fld.sign[s] > 0, f.data[s] >= 6.0);
         }
