@@ -349,13 +349,19 @@ fn malformed_headers_name_the_file_and_the_field() {
 
 /// Encodes the isosurface of `f` at `iso` on its own grid with each zero-set rule, decodes it
 /// completely, and checks that the components (and boundary) of the decoded surface are those of
-/// the field's own marching-cubes isosurface. Returns the components and the default rule's size.
-fn round_trip_components(f: &ScalarField, iso: f64) -> (usize, usize) {
-    let reference = topology(&f.isosurface(iso as f32).unwrap());
+/// the field's own marching-cubes isosurface. Returns the components, the default rule's size,
+/// and the PSNR of each rule's full decode against that isosurface (linear, surface).
+fn round_trip_components(f: &ScalarField, iso: f64) -> (usize, usize, [f64; 2]) {
+    let mc = f.isosurface(iso as f32).unwrap();
+    let reference = topology(&mc);
+    let mut psnr = [0.0; 2];
     let grid = f.distance_grid(None).unwrap();
     assert_eq!(grid.dims, f.dims);
     let mut size = 0;
-    for rule in [ZeroSetRule::Linear, ZeroSetRule::Surface] {
+    for (r, rule) in [ZeroSetRule::Linear, ZeroSetRule::Surface]
+        .into_iter()
+        .enumerate()
+    {
         let opts = IsoOptions {
             rule,
             ..IsoOptions::new(iso)
@@ -373,7 +379,10 @@ fn round_trip_components(f: &ScalarField, iso: f64) -> (usize, usize) {
             .unwrap()
             .decode(Budget::All, 0)
             .unwrap();
-        let decoded = topology(&extract_mesh(&dec.volume));
+        let mesh = extract_mesh(&dec.volume);
+        let options = libsdv::metric::CompareOptions::default();
+        psnr[r] = libsdv::metric::compare(&mc, &mesh, &options).unwrap().psnr;
+        let decoded = topology(&mesh);
         assert_eq!(decoded.components, reference.components, "{rule:?}");
         assert_eq!(
             decoded.boundary_edges > 0,
@@ -382,15 +391,21 @@ fn round_trip_components(f: &ScalarField, iso: f64) -> (usize, usize) {
         );
         size = bytes.len();
     }
-    (reference.components, size)
+    (reference.components, size, psnr)
 }
 
 #[test]
 fn neghip_isosurface_decodes_with_its_components() {
     let f = field::read(&data("neghip_64x64x64_uint8.nhdr")).unwrap();
-    let (components, size) = round_trip_components(&f, 150.0);
+    let (components, size, [linear, surface]) = round_trip_components(&f, 150.0);
     assert_eq!(components, 20);
     assert!(size < 64 * 64 * 64 / 4, "{size} bytes");
+    // Closest points on the marching-cubes surface put the decoded surface nearer the
+    // reference than the linearised ones (`sdv compare`, 200,000 samples: 69.8 against 67.2 dB).
+    assert!(
+        surface > linear + 1.0,
+        "surface {surface} dB, linear {linear} dB"
+    );
 }
 
 #[test]
