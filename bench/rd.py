@@ -196,11 +196,18 @@ def main():
     ap.add_argument("--meshes", default=",".join(MESHES))
     ap.add_argument("--samples", type=int, default=200000)
     ap.add_argument("--out", default=os.path.join(ROOT, "bench", "results", "rd.json"))
+    ap.add_argument("--resolution", action="append", default=[], metavar="MESH=N",
+                    help="sdv resolution for one mesh (default: the table above)")
+    ap.add_argument("--no-peers", action="store_true",
+                    help="only the sdv curves (needs numpy alone, no pymeshlab, DracoPy, pysz)")
+    ap.add_argument("--plot", default=None, help="PNG of bytes against PSNR (default: beside --out)")
     args = ap.parse_args()
+    override = {k: int(v) for k, v in (a.split("=") for a in args.resolution)}
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.meshes.split(","):
             file, res, sz_res = MESHES[name]
+            res = override.get(name, res)
             path = os.path.join(SHARED, file)
             print(f"== {name} ({file}), sdv at --resolution {res}", file=sys.stderr)
             r = {
@@ -209,16 +216,66 @@ def main():
                 "sdv_plain_order": sdv_series(name, path, res, "arithmetic", tmp, args.samples,
                                               "none"),
                 "raw_deflate": sdv_series(name, path, res, "raw", tmp, args.samples),
-                "draco": draco_series(path, tmp, args.samples),
-                "quadric_draco": quadric_draco_series(path, tmp, args.samples),
-                "sz3": sz3_series(path, sz_res, tmp, args.samples),
             }
+            if not args.no_peers:
+                r["draco"] = draco_series(path, tmp, args.samples)
+                r["quadric_draco"] = quadric_draco_series(path, tmp, args.samples)
+                r["sz3"] = sz3_series(path, sz_res, tmp, args.samples)
             results[name] = r
             report(name, r)
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     with open(args.out, "w") as fh:
         json.dump(results, fh, indent=1)
     print(f"wrote {args.out}", file=sys.stderr)
+    png = args.plot or os.path.splitext(args.out)[0] + ".png"
+    plot(results, png)
+    print(f"wrote {png}", file=sys.stderr)
+
+
+COLOURS = {"sdv": (200, 30, 30), "sdv_plain_order": (240, 150, 40), "raw_deflate": (120, 120, 120),
+           "draco": (30, 90, 200), "quadric_draco": (30, 160, 60), "sz3": (150, 60, 180)}
+
+
+def plot(results, png):
+    """One panel per mesh: PSNR (dB) against bytes (log scale), every series (PIL only)."""
+    from PIL import Image, ImageDraw
+
+    W, H, M = 520, 380, 50
+    img = Image.new("RGB", (W * len(results), H + 30), "white")
+    dr = ImageDraw.Draw(img)
+    for k, (name, r) in enumerate(results.items()):
+        x0 = k * W
+        series = {s: (r[s]["points"] if isinstance(r[s], dict) else r[s])
+                  for s in COLOURS if s in r}
+        pts = [p for v in series.values() for p in v if math.isfinite(p["psnr"])]
+        if not pts:
+            continue
+        bmin, bmax = math.log10(500), math.log10(max(p["bytes"] for p in pts) * 1.1)
+        dmin = min(40.0, min(p["psnr"] for p in pts))
+        dmax = max(p["psnr"] for p in pts) + 1
+        fx = lambda b: x0 + M + (math.log10(max(b, 500)) - bmin) / (bmax - bmin) * (W - 2 * M)  # noqa: E731
+        fy = lambda d: H - M + 10 - (d - dmin) / (dmax - dmin) * (H - 2 * M)  # noqa: E731
+        dr.rectangle([x0 + M, fy(dmax), x0 + W - M, fy(dmin)], outline="black")
+        for e in range(3, 7):
+            for m in (1, 2, 5):
+                b = m * 10 ** e
+                if bmin <= math.log10(b) <= bmax:
+                    dr.line([fx(b), fy(dmin), fx(b), fy(dmin) + 4], fill="black")
+                    dr.text((fx(b) - 12, fy(dmin) + 6), f"{b / 1000:g}K", fill="black")
+        for d in range(int(dmin // 5 * 5 + 5), int(dmax) + 1, 5):
+            dr.line([x0 + M - 4, fy(d), x0 + M, fy(d)], fill="black")
+            dr.text((x0 + 8, fy(d) - 6), f"{d} dB", fill="black")
+        dr.text((x0 + M, 8), f"{name} (sdv --resolution {r['resolution']})", fill="black")
+        for j, (s, v) in enumerate(series.items()):
+            c = COLOURS[s]
+            line = [(fx(p["bytes"]), fy(p["psnr"])) for p in sorted(v, key=lambda p: p["bytes"])
+                    if math.isfinite(p["psnr"])]
+            if len(line) > 1:
+                dr.line(line, fill=c, width=2)
+            for x, y in line:
+                dr.ellipse([x - 2, y - 2, x + 2, y + 2], fill=c)
+            dr.text((x0 + M + 8, fy(dmax) + 6 + 12 * j), s, fill=c)
+    img.save(png)
 
 
 def report(name, r):
@@ -232,10 +289,16 @@ def report(name, r):
               f" | {at_budget(r['raw_deflate']['points'], b):.2f} |")
     a, w = r["sdv"]["payload_ends"], r["raw_deflate"]["payload_ends"]
     ratios = [1 - x / y for x, y in zip(a, w) if y > 0]
+    print("\n| pass | arithmetic (payload bytes) | raw+deflate | smaller by |")
+    print("|---:|---:|---:|---:|")
+    for k, (x, y) in enumerate(zip(a, w)):
+        print(f"| {k} | {x} | {y} | {100 * (1 - x / y) if y else 0:.1f} % |")
     if ratios:
         print(f"\narithmetic vs raw+deflate at equal pass: {100 * min(ratios):.1f} % to "
               f"{100 * max(ratios):.1f} % smaller")
     for peer in ("draco", "quadric_draco", "sz3"):
+        if peer not in r:
+            continue
         print(f"\n{peer}: " + ", ".join(f"{p['bytes'] / 1000:.1f} KB → {p['psnr']:.2f} dB"
                                         for p in r[peer]))
         print(f"  sdv at the same sizes: " + ", ".join(f"{at_budget(ours, p['bytes']):.2f}"

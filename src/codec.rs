@@ -165,6 +165,7 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
             entropy: opts.entropy,
             weights: weights.clone(),
             max_bytes: None,
+            scale: coder::scale(grid.h, q),
         },
     )?;
     let passes_total = full.passes.len();
@@ -452,6 +453,7 @@ impl Decoder {
             &self.layout,
             h.top_plane,
             &weights,
+            coder::scale(h.cell, h.quant_step),
             entropy,
             max_passes,
         )

@@ -14,6 +14,7 @@ little-endian int32, x fastest.
 
 import hashlib
 import json
+import math
 import os
 import struct
 import sys
@@ -253,8 +254,8 @@ class RangeDecoder:
         self.buf = payload
         self.pos = 0
         self.started = False
-        self.p = [16384] * 1314
-        self.t = [0] * 1314
+        self.p = [16384] * 3294
+        self.t = [0] * 3294
 
     def next(self):
         if self.pos < len(self.buf):
@@ -392,6 +393,19 @@ class Payload:
                             self.parent[c] = i
                 self.children[i] = tuple(ch)
         self.L = L
+        # distance prediction (13.7): centre sample and squared support radius per subband
+        self.centre = np.full(n, -1, dtype=np.int64)
+        self.rad2 = []
+        for j in range(S):
+            a = j % 3
+            nb = [sum(1 for k in range(j) if k % 3 == b) for b in range(3)]
+            hw = [(3 << nb[b]) - 1 if b == a else (1 << nb[b]) - 1 for b in range(3)]
+            self.rad2.append(sum(h * h for h in hw))
+            for i in self.region_index[j]:
+                p = self.local[i]
+                c = [((2 * p[b] + 1) if b == a else p[b]) << nb[b] for b in range(3)]
+                self.centre[i] = lin(c[0], c[1], c[2])
+        self.far = [0] * n
         # state (13.3)
         self.sig = [0] * n
         self.neg = [0] * n
@@ -440,7 +454,7 @@ class Payload:
         else:
             cls = 3
         pa = self.age(par, n) if par >= 0 else 0
-        return ((cls * 4 + pa) * 3 + min(self.kids[i], 2)) * 6 + self.qsum(i, n)
+        return (((cls * 4 + pa) * 3 + min(self.kids[i], 2)) * 6 + self.qsum(i, n)) * 3 + self.far[i]
 
     def ctx_sign(self, i):
         cp = sum(1 for k in self.nbrs[i] if self.sig[k] and not self.neg[k])
@@ -452,7 +466,7 @@ class Payload:
             y = 2 if self.neg[par] else 1
         ks = self.ksign[i]
         z = 0 if ks == 0 else (1 if ks > 0 else 2)
-        return 990 + ((self.cl3(i) * 3 + y) * 9 + 3 * min(cp, 2) + min(cm, 2)) * 3 + z
+        return 2970 + ((self.cl3(i) * 3 + y) * 9 + 3 * min(cp, 2) + min(cm, 2)) * 3 + z
 
     def ctx_set(self, i, typ, n):
         b = self.band[i]
@@ -462,13 +476,15 @@ class Payload:
             v = 1 if par >= 0 and self.sig[par] else 0
             na = sum(self.splitA[k] for k in self.nbrs[i])
             c = self.count_sig(i)
-            return 480 + (((u * 3 + min(self.age(i, n), 2)) * 4 + min(c, 3)) * 2 + v) * 5 + min(na, 4)
+            return 1440 + ((((u * 3 + min(self.age(i, n), 2)) * 4 + min(c, 3)) * 2 + v) * 5
+                           + min(na, 4)) * 3 + self.far[i]
         u = 1 if b >= 9 else 0
         kd = self.kids[i]
         x = 0 if kd == 0 else (1 if kd <= 2 else 2)
         nb = sum(self.splitB[k] for k in self.nbrs[i])
         c = self.count_sig(i)
-        return 720 + (((u * 3 + min(self.age(i, n), 2)) * 3 + min(c, 2)) * 3 + x) * 5 + min(nb, 4)
+        return 2160 + ((((u * 3 + min(self.age(i, n), 2)) * 3 + min(c, 2)) * 3 + x) * 5
+                       + min(nb, 4)) * 3 + self.far[i]
 
     def ctx_refine(self, i, n):
         cut = self.M[i] + (1 << n)
@@ -480,7 +496,7 @@ class Payload:
                 else:
                     b += 1
         r = min(self.sig[i] - n - 1, 3) - 1
-        return 1233 + ((self.cl3(i) * 3 + r) * 3 + min(a, 2)) * 3 + min(b, 2)
+        return 3213 + ((self.cl3(i) * 3 + r) * 3 + min(a, 2)) * 3 + min(b, 2)
 
     def mark(self, i, n, s):
         self.sig[i] = n + 1
@@ -491,6 +507,19 @@ class Payload:
         if par >= 0:
             self.kids[par] += 1
             self.ksign[par] += -1 if s else 1
+
+    def predict(self, head, scale):
+        """Section 13.7: the prediction class P of every coefficient before a sorting pass."""
+        if scale == 0:
+            return
+        v = inverse(self.coefficients(head["dims"]), head, wrap=True)
+        sub = self.centre >= 0
+        a = np.abs(v[self.centre[sub]])
+        r = np.array(self.rad2, dtype=np.int64)[np.array(self.band)[sub]] * scale * scale
+        a2 = a * a
+        far = np.zeros(self.n, dtype=np.int64)
+        far[sub] = np.where(a2 <= r, 0, np.where(a2 > 4 * r, 2, 1))
+        self.far = far.tolist()
 
     # -- passes (13.4)
     def sorting(self, dec, n):
@@ -529,7 +558,8 @@ class Payload:
                     if n >= self.w[c]:
                         f = 1 if self.band[c] >= 3 else 0
                         g = 3 if (found == 0 and ci == last) else min(found, 2)
-                        ctx = 288 + ((f * 4 + self.age(i, n)) * 4 + g) * 6 + self.qsum(c, n)
+                        ctx = 864 + (((f * 4 + self.age(i, n)) * 4 + g) * 6
+                                     + self.qsum(c, n)) * 3 + self.far[c]
                         s = dec.decode(ctx)
                         if s:
                             sg = dec.decode(self.ctx_sign(c))
@@ -569,8 +599,14 @@ class Payload:
 # ---------------------------------------------------------------- section 13.1: inverse lifting
 
 
-def inverse_line(c):
-    """Inverse of the LeGall 5/3 lifting along the last axis of c (length n >= 2)."""
+def wrap32(x):
+    """x modulo 2^32 as a signed 32-bit value."""
+    return ((x + (1 << 31)) & 0xFFFFFFFF) - (1 << 31)
+
+
+def inverse_line(c, wrap=False):
+    """Inverse of the LeGall 5/3 lifting along the last axis of c (length n >= 2); with wrap,
+    each output wraps to 32 bits (section 13.7)."""
     n = c.shape[-1]
     h = (n + 1) // 2
     s = c[..., :h]
@@ -584,16 +620,20 @@ def inverse_line(c):
     else:
         dext = d
     even = s - np.floor_divide(dm1 + dext + 2, 4)
+    if wrap:
+        even = wrap32(even)
     # d[i] = x[2i+1] - floor((x[2i] + x[2i+2]) / 2), x[n] = x[n-2]
     nxt = np.concatenate([even[..., 1:], even[..., -1:]], axis=-1)[..., :nd] if n % 2 == 0 else even[..., 1:]
     odd = d + np.floor_divide(even[..., :nd] + nxt, 2)
+    if wrap:
+        odd = wrap32(odd)
     x = np.empty_like(c)
     x[..., 0::2] = even
     x[..., 1::2] = odd
     return x
 
 
-def inverse(coeffs, head, level=0):
+def inverse(coeffs, head, level=0, wrap=False):
     """Undoes the steps S-1 .. 3*level of section 12 on the coefficient volume (x fastest);
     for level > 0 returns the block e_{3*level} (section 12.2), x fastest."""
     nx, ny, nz = head["dims"]
@@ -605,7 +645,7 @@ def inverse(coeffs, head, level=0):
         blk = v[: e[2], : e[1], : e[0]]
         ax = 2 - a  # numpy axis of spec axis a
         moved = np.moveaxis(blk, ax, -1)
-        v[: e[2], : e[1], : e[0]] = np.moveaxis(inverse_line(moved), -1, ax)
+        v[: e[2], : e[1], : e[0]] = np.moveaxis(inverse_line(moved, wrap), -1, ax)
     if level:
         e = head["extents"][stop] if stop < head["steps"] else head["regions"][-1][2]
         v = v[: e[2], : e[1], : e[0]]
@@ -617,6 +657,16 @@ def volume_hash(vol):
 
 
 # ---------------------------------------------------------------- decoding
+
+
+def steps_per_cell(cell, quant):
+    """Section 13.7: round(cell / quant_step), half away from zero, clamped to [0, 2^16]."""
+    x = cell / quant
+    if not math.isfinite(x) or x <= 0:
+        return 0
+    f = math.floor(x)
+    r = f + (1 if x - f >= 0.5 else 0)
+    return min(r, 1 << 16)
 
 
 def decode(buf, max_passes=None, prefix=None, every_pass=False):
@@ -632,6 +682,7 @@ def decode(buf, max_passes=None, prefix=None, every_pass=False):
     payload = f["payload"] if prefix is None else f["payload"][:prefix]
     coder = RangeDecoder(payload) if head["entropy"] == 0 else RawDecoder(payload)
     st = Payload(head, weights)
+    scale = steps_per_cell(head["cell"], head["quant"])
     t = head["top_plane"]
     if every_pass:
         count = len(passes)
@@ -650,6 +701,8 @@ def decode(buf, max_passes=None, prefix=None, every_pass=False):
             plane, kind = t - k // 2, k % 2
             coder.begin_pass()
             if kind == 0:
+                if head["entropy"] == 0:
+                    st.predict(head, scale)
                 st.sorting(coder, plane)
             else:
                 st.refinement(coder, plane)

@@ -34,6 +34,20 @@ pub struct CoderOptions {
     pub weights: Vec<u8>,
     /// Cut the payload at this many bytes (the result is a prefix of the full payload).
     pub max_bytes: Option<usize>,
+    /// Quantisation steps per cell, [`scale`]; 0 turns the distance prediction of the
+    /// arithmetic contexts off (spec/SDV.md §13.6).
+    pub scale: u32,
+}
+
+/// Quantisation steps per cell, `round(cell / quant_step)` clamped to `[0, 2^16]`, from the
+/// header's floats: the scale of the decoder-side distance prediction (spec/SDV.md §13.6).
+pub fn scale(cell: f64, quant_step: f64) -> u32 {
+    let r = (cell / quant_step).round();
+    if r.is_finite() && r > 0.0 {
+        r.min(65536.0) as u32
+    } else {
+        0
+    }
 }
 
 impl Default for CoderOptions {
@@ -42,6 +56,7 @@ impl Default for CoderOptions {
             entropy: Entropy::Arithmetic,
             weights: Vec::new(),
             max_bytes: None,
+            scale: 0,
         }
     }
 }
@@ -150,11 +165,11 @@ pub fn encode(coeffs: &[i32], layout: &Layout, opts: &CoderOptions) -> Result<En
     match opts.entropy {
         Entropy::Arithmetic => {
             let sink = range::Encoder::new();
-            spiht::encode(&tree, coeffs, &weights, sink, max)
+            spiht::encode(&tree, coeffs, &weights, opts.scale, sink, max)
         }
         Entropy::RawDeflate => {
             let sink = raw::Sink::new();
-            spiht::encode(&tree, coeffs, &weights, sink, max)
+            spiht::encode(&tree, coeffs, &weights, 0, sink, max)
         }
     }
 }
@@ -168,6 +183,7 @@ pub fn decode(
     layout: &Layout,
     top_plane: u8,
     weights: &[u8],
+    scale: u32,
     entropy: Entropy,
     max_passes: Option<usize>,
 ) -> Result<Decoded> {
@@ -183,7 +199,7 @@ pub fn decode(
         Entropy::Arithmetic => {
             let mut src = range::Decoder::new(payload);
             Ok(spiht::decode(
-                &tree, top_plane, &weights, &mut src, max_passes,
+                &tree, top_plane, &weights, scale, &mut src, max_passes,
             ))
         }
         Entropy::RawDeflate => {
@@ -193,7 +209,7 @@ pub fn decode(
             let cap = per_plane.saturating_mul(top_plane as usize + 1);
             let mut src = raw::Source::new(payload, cap);
             Ok(spiht::decode(
-                &tree, top_plane, &weights, &mut src, max_passes,
+                &tree, top_plane, &weights, 0, &mut src, max_passes,
             ))
         }
     }

@@ -30,18 +30,21 @@
 use super::range::{Context, Decoder, Encoder};
 use super::{pass_count, Encoded, Pass, PassKind};
 use crate::coder::Decoded;
-use crate::wavelet::Layout;
+use crate::threshold;
+use crate::wavelet::{lifting, Layout};
 use crate::{Error, Result};
 
 const NONE: u32 = u32::MAX;
+
 const TYPE_B: u32 = 1 << 31;
 
-// Context indices (every context starts at `Context::INIT`).
+// Context indices (every context starts at `Context::INIT`). Significance and set decisions
+// are split three ways by the distance prediction ([`State::predict`]).
 const LIP: usize = 0;
-const OFFSPRING: usize = LIP + 4 * 4 * 3 * 6;
-const SET_A: usize = OFFSPRING + 2 * 4 * 4 * 6;
-const SET_B: usize = SET_A + 2 * 3 * 4 * 2 * 5;
-const SIGN: usize = SET_B + 2 * 3 * 3 * 3 * 5;
+const OFFSPRING: usize = LIP + 4 * 4 * 3 * 6 * 3;
+const SET_A: usize = OFFSPRING + 2 * 4 * 4 * 6 * 3;
+const SET_B: usize = SET_A + 2 * 3 * 4 * 2 * 5 * 3;
+const SIGN: usize = SET_B + 2 * 3 * 3 * 3 * 5 * 3;
 const REFINE: usize = SIGN + 3 * 3 * 9 * 3;
 /// Number of contexts (spec/SDV.md §13.6).
 pub const CONTEXTS: usize = REFINE + 3 * 3 * 3 * 3;
@@ -55,6 +58,12 @@ pub(crate) trait Sink {
     fn written(&self) -> usize;
     /// The payload; `complete` when every pass was coded.
     fn finish(self, complete: bool) -> Vec<u8>;
+    /// Told where the context table is (for the test statistics).
+    fn table(&mut self, _ctx: &[Context]) {}
+    /// Told whether the next decision is about a coefficient (or set) that is zero (for the
+    /// test statistics).
+    #[inline]
+    fn about(&mut self, _zero: bool) {}
 }
 
 /// Decisions come from a source; `None` when the data does not determine the bit.
@@ -114,6 +123,13 @@ pub(crate) struct Tree {
     /// Face neighbours inside the same band: bit `2a` the one at −1 along axis `a`, bit
     /// `2a + 1` the one at +1.
     nbr: Vec<u8>,
+    /// The layout (for the inverse transform of the distance prediction).
+    layout: Layout,
+    /// Index of the full-resolution sample at the centre of each subband coefficient's basis
+    /// function (`threshold::centre`); `NONE` in the low-pass block.
+    centre: Vec<u32>,
+    /// Per subband: the squared radius of its support's bounding sphere, in samples².
+    rad2: Vec<u64>,
 }
 
 impl Tree {
@@ -156,6 +172,16 @@ impl Tree {
             band: vec![nb as u8; n],
             parent: vec![NONE; n],
             nbr: vec![0; n],
+            layout: layout.clone(),
+            centre: vec![NONE; n],
+            rad2: (0..nb)
+                .map(|j| {
+                    threshold::support_half_widths(layout, j)
+                        .iter()
+                        .map(|&w| (w * w) as u64)
+                        .sum()
+                })
+                .collect(),
         };
         let low = tree.low;
         for b in tree.bands.clone().into_iter().chain(std::iter::once(low)) {
@@ -177,6 +203,8 @@ impl Tree {
             };
             tree.for_each(b, |t, i, p| {
                 t.band[i] = j as u8;
+                let c = threshold::centre(layout, j, p);
+                t.centre[i] = (c[0] + dims[0] * (c[1] + dims[1] * c[2])) as u32;
                 if let Some(u) = up {
                     let q = [0, 1, 2].map(|a| (p[a] / 2).min(u.size[a] - 1));
                     t.parent[i] = t.index(u.start, q) as u32;
@@ -280,6 +308,11 @@ struct State {
     kid_sign: Vec<i8>,
     /// 1 once the coefficient's type-A set was found significant.
     split: Vec<u8>,
+    /// Distance prediction class of each subband coefficient for the current plane
+    /// ([`State::predict`]): 0 near the surface, 1 undecided, 2 far.
+    far: Vec<u8>,
+    /// Quantisation steps per cell (0: no prediction, every class 0).
+    scale: u32,
     ctx: Vec<Context>,
     w: Vec<u8>,
 }
@@ -296,8 +329,10 @@ struct Near {
 }
 
 impl State {
-    fn new(n: usize, weights: &[u8]) -> State {
+    fn new(n: usize, weights: &[u8], scale: u32) -> State {
         State {
+            far: vec![0; n],
+            scale,
             known: vec![0; n],
             sig: vec![0; n],
             kids: vec![0; n],
@@ -305,6 +340,57 @@ impl State {
             split: vec![0; n],
             ctx: vec![Context::INIT; CONTEXTS],
             w: weights.to_vec(),
+        }
+    }
+
+    /// The reconstruction of coefficient `i` (spec/SDV.md §13.8) from `m`, its weighted
+    /// magnitude with at least the known bits (bits below the lowest known plane ignored).
+    #[inline]
+    fn value(&self, t: &Tree, i: usize, m: u32) -> i32 {
+        let k = self.known[i];
+        if k == 0 {
+            return 0;
+        }
+        let plane = (k & 0x7F) as u32 - 1;
+        let w = self.weight(t, i) as u32;
+        let base = ((m >> plane << plane) >> w) as i64;
+        let m = if plane > w {
+            base + (1i64 << (plane - w - 1))
+        } else {
+            base
+        };
+        let v = if k & 0x80 != 0 { -m } else { m };
+        v.clamp(i32::MIN as i64, i32::MAX as i64) as i32
+    }
+
+    /// Decoder-side inference (spec/SDV.md §13.6): the distance volume both sides can
+    /// reconstruct before this plane predicts which coefficients the thresholding zeroed
+    /// (paper V.B: `|d(centre)| > r·h`). Class 0 when the predicted `|d(centre)| ≤ r·h`
+    /// (the threshold would keep it), 2 when it exceeds `2·r·h`, else 1.
+    fn predict(&mut self, t: &Tree, mag: &[u32]) {
+        if self.scale == 0 {
+            return;
+        }
+        let mut rec: Vec<i32> = (0..t.len()).map(|i| self.value(t, i, mag[i])).collect();
+        if rec.iter().all(|&v| v == 0) {
+            return;
+        }
+        lifting::inverse(&mut rec, &t.layout);
+        let s2 = (self.scale as u128) * (self.scale as u128);
+        for i in 0..t.len() {
+            let c = t.centre[i];
+            if c == NONE {
+                continue;
+            }
+            let a = rec[c as usize].unsigned_abs() as u128;
+            let r = t.rad2[t.band[i] as usize] as u128 * s2;
+            self.far[i] = if a * a <= r {
+                0
+            } else if a * a > 4 * r {
+                2
+            } else {
+                1
+            };
         }
     }
 
@@ -400,14 +486,14 @@ impl State {
         };
         let k = (self.kids[i] as usize).min(2);
         let q = Self::score6(self.near(t, i, plane).score);
-        LIP + ((class * 4 + ps) * 3 + k) * 6 + q
+        LIP + (((class * 4 + ps) * 3 + k) * 6 + q) * 3 + self.far[i] as usize
     }
 
     #[inline]
     fn offspring_ctx(&self, t: &Tree, c: usize, root_age: usize, sigs: usize, plane: u8) -> usize {
         let fine = (t.band[c] >= 3) as usize;
         let q = Self::score6(self.near(t, c, plane).score);
-        OFFSPRING + ((fine * 4 + root_age) * 4 + sigs) * 6 + q
+        OFFSPRING + (((fine * 4 + root_age) * 4 + sigs) * 6 + q) * 3 + self.far[c] as usize
     }
 
     /// Face neighbours of `i` in its band whose set of kind `bit` (1 type A, 2 type B) was
@@ -440,12 +526,16 @@ impl State {
                 _ => 2,
             };
             let ns = self.near_split(t, i, 2);
-            SET_B + (((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k) * 5 + ns.min(4)
+            SET_B
+                + ((((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k) * 5 + ns.min(4)) * 3
+                + self.far[i] as usize
         } else {
             let p = t.parent[i];
             let pp = (p != NONE && self.sig[p as usize] != 0) as usize;
             let ns = self.near_split(t, i, 1);
-            SET_A + (((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp) * 5 + ns.min(4)
+            SET_A
+                + ((((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp) * 5 + ns.min(4)) * 3
+                + self.far[i] as usize
         }
     }
 
@@ -535,6 +625,7 @@ pub(crate) fn encode<S: Sink>(
     t: &Tree,
     coeffs: &[i32],
     weights: &[u8],
+    scale: u32,
     mut sink: S,
     max_bytes: usize,
 ) -> Result<Encoded> {
@@ -570,13 +661,15 @@ pub(crate) fn encode<S: Sink>(
         }
     }
     let top = top_bits.saturating_sub(1);
-    let mut st = State::new(n, weights);
+    let mut st = State::new(n, weights, scale);
+    sink.table(&st.ctx);
     let mut l = Lists::new(t);
     let mut passes = Vec::new();
     let sign_of = |i: usize| coeffs[i] < 0;
     for plane in (0..=top).rev() {
         let nn = plane as u32;
         let old = l.lsp.len();
+        st.predict(t, &mag);
         // Sorting pass: LIP.
         let mut keep = 0;
         for r in 0..l.lip.len() {
@@ -584,6 +677,7 @@ pub(crate) fn encode<S: Sink>(
             if plane >= st.weight(t, i) {
                 let sig = (mag[i] >> nn) & 1 != 0;
                 let c = st.lip_ctx(t, i, plane);
+                sink.about(mag[i] == 0);
                 sink.put(sig, &mut st.ctx[c]);
                 if sig {
                     let neg = sign_of(i);
@@ -607,6 +701,7 @@ pub(crate) fn encode<S: Sink>(
             let type_b = e & TYPE_B != 0;
             let sig = if type_b { gdesc[i] } else { desc[i] } > plane;
             let c = st.set_ctx(t, i, type_b, plane);
+            sink.about(if type_b { gdesc[i] } else { desc[i] } == 0);
             sink.put(sig, &mut st.ctx[c]);
             if !sig {
                 l.next_lis.push(e);
@@ -636,6 +731,7 @@ pub(crate) fn encode<S: Sink>(
                         },
                         plane,
                     );
+                    sink.about(mag[c] == 0);
                     sink.put(s, &mut st.ctx[x]);
                     if s {
                         sigs += 1;
@@ -804,24 +900,8 @@ impl<S: Source> Dec<'_, S> {
 
     /// Midpoint reconstruction of what is known (exact when every plane is known).
     fn reconstruct(&self) -> Vec<i32> {
-        let t = self.t;
-        (0..t.len())
-            .map(|i| {
-                let k = self.st.known[i];
-                if k == 0 {
-                    return 0;
-                }
-                let plane = (k & 0x7F) as u32 - 1;
-                let w = self.st.weight(t, i) as u32;
-                let base = (self.mag[i] >> w) as i64;
-                let m = if plane > w {
-                    base + (1i64 << (plane - w - 1))
-                } else {
-                    base
-                };
-                let v = if k & 0x80 != 0 { -m } else { m };
-                v.clamp(i32::MIN as i64, i32::MAX as i64) as i32
-            })
+        (0..self.t.len())
+            .map(|i| self.st.value(self.t, i, self.mag[i]))
             .collect()
     }
 }
@@ -831,13 +911,14 @@ pub(crate) fn decode<S: Source>(
     t: &Tree,
     top: u8,
     weights: &[u8],
+    scale: u32,
     src: &mut S,
     max_passes: usize,
 ) -> Decoded {
     let n = t.len();
     let mut d = Dec {
         t,
-        st: State::new(n, weights),
+        st: State::new(n, weights, scale),
         l: Lists::new(t),
         mag: vec![0; n],
         src,
@@ -846,6 +927,9 @@ pub(crate) fn decode<S: Source>(
     let mut done = 0;
     'planes: for plane in (0..=top).rev() {
         let old = d.l.lsp.len();
+        if done < max_passes {
+            d.st.predict(t, &d.mag);
+        }
         for kind in [PassKind::Sorting, PassKind::Refinement] {
             if done >= max_passes {
                 break 'planes;
@@ -882,9 +966,9 @@ mod tests {
                 super::SIGN,
                 super::REFINE
             ],
-            [288, 480, 720, 990, 1233]
+            [864, 1440, 2160, 2970, 3213]
         );
-        assert_eq!(super::CONTEXTS, 1314);
+        assert_eq!(super::CONTEXTS, 3294);
     }
 
     use super::*;
@@ -996,11 +1080,11 @@ mod stats {
             let t = Tree::new(&l).unwrap();
             let w = vec![0u8; l.len() + 1];
             let mut s = Stats::default();
-            encode(&t, &c, &w, &mut s, usize::MAX).unwrap();
+            encode(&t, &c, &w, 0, &mut s, usize::MAX).unwrap();
             let base = *s.by_addr.keys().next().unwrap();
             let sz = std::mem::size_of::<Context>();
             let total: f64 = s.by_addr.values().map(|v| v.2).sum();
-            let real = encode(&t, &c, &w, Encoder::new(), usize::MAX).unwrap();
+            let real = encode(&t, &c, &w, 0, Encoder::new(), usize::MAX).unwrap();
             println!(
                 "{path}: ideal {:.0} bytes, range coder {} bytes",
                 total / 8.0,
@@ -1044,6 +1128,176 @@ mod stats {
                     *ones as f64 / *n as f64,
                     cost / 8.0,
                     cost / *n as f64
+                );
+            }
+        }
+    }
+}
+
+/// Per pass, arithmetic against raw+deflate bytes and where the arithmetic bits go, for the
+/// coefficients of real `.sdv` files named in `SDV_FILES` (comma separated), with the files'
+/// own weights (run with `--ignored --nocapture`).
+#[cfg(test)]
+mod report {
+    use super::*;
+
+    /// Ideal cost per family and pass.
+    struct Fam {
+        ctx0: usize,
+        cur: [f64; 6],
+        per_pass: Vec<[f64; 6]>,
+        zero: bool,
+        zero_cost: f64,
+        count: [u64; 6],
+        cost: [f64; 6],
+    }
+
+    impl Sink for &mut Fam {
+        fn put(&mut self, bit: bool, ctx: &mut Context) {
+            let p0 = ctx.p0() as f64 / 32768.0;
+            let cost = -(if bit { 1.0 - p0 } else { p0 }).log2();
+            let x = (ctx as *mut Context as usize - self.ctx0) / std::mem::size_of::<Context>();
+            let f = [OFFSPRING, SET_A, SET_B, SIGN, REFINE, CONTEXTS]
+                .iter()
+                .position(|&s| x < s)
+                .unwrap();
+            self.cur[f] += cost;
+            self.count[f] += 1;
+            self.cost[f] += cost;
+            if self.zero {
+                self.zero_cost += cost;
+            }
+            self.zero = false;
+            ctx.update(bit);
+        }
+        fn about(&mut self, zero: bool) {
+            self.zero = zero;
+        }
+        fn end_pass(&mut self) {
+            self.per_pass.push(self.cur);
+            self.cur = [0.0; 6];
+        }
+        fn written(&self) -> usize {
+            0
+        }
+        fn finish(self, _complete: bool) -> Vec<u8> {
+            Vec::new()
+        }
+        fn table(&mut self, ctx: &[Context]) {
+            self.ctx0 = ctx.as_ptr() as usize;
+        }
+    }
+
+    /// The coefficients, weights and scale `sdv encode MESH --resolution N` codes.
+    fn mesh_coefficients(path: &str, res: usize) -> (Vec<i32>, Layout, Vec<u8>, u32) {
+        use crate::codec::{mesh_volume, transform, EncodeOptions, MAX_LEVELS};
+        let mesh = crate::mesh::read(std::path::Path::new(path)).unwrap();
+        let opts = EncodeOptions {
+            sizing: crate::volume::Sizing::Resolution(res),
+            ..EncodeOptions::default()
+        };
+        let (vol, _, o) = mesh_volume(&mesh, &opts).unwrap();
+        let dims = vol.grid.dims;
+        let l = Layout::new(dims, Layout::default_steps(dims, 2, MAX_LEVELS)).unwrap();
+        let (c, _) = transform(&vol, &l, o.quant * vol.grid.h, o.threshold);
+        let w = o.weighting.shifts(&l);
+        (c, l, w, (1.0 / o.quant).round() as u32)
+    }
+
+    /// `SDV_MESHES=path:resolution,...`: per pass, arithmetic against raw+deflate bytes.
+    #[test]
+    #[ignore]
+    fn sdv_files() {
+        let Ok(list) = std::env::var("SDV_MESHES") else {
+            return;
+        };
+        let brief = std::env::var("SDV_BRIEF").is_ok();
+        for item in list.split(',') {
+            let (path, res) = item.split_once(':').unwrap();
+            let (c, l, w, scale) = mesh_coefficients(path, res.parse().unwrap());
+            let td = 0.0;
+            let opts = |entropy| crate::coder::CoderOptions {
+                entropy,
+                weights: w.clone(),
+                max_bytes: None,
+                scale,
+            };
+            let a = crate::coder::encode(&c, &l, &opts(crate::coder::Entropy::Arithmetic)).unwrap();
+            let z = crate::coder::encode(&c, &l, &opts(crate::coder::Entropy::RawDeflate)).unwrap();
+            let t = Tree::new(&l).unwrap();
+            // Family costs: a context table whose address the sink can see.
+            let mut fam = Fam {
+                ctx0: 0,
+                cur: [0.0; 6],
+                per_pass: Vec::new(),
+                zero: false,
+                zero_cost: 0.0,
+                count: [0; 6],
+                cost: [0.0; 6],
+            };
+            encode(&t, &c, &w, scale, &mut fam, usize::MAX).unwrap();
+            let t1 = std::time::Instant::now();
+            let dd = crate::coder::decode(
+                &a.payload,
+                &l,
+                a.top_plane,
+                &w,
+                scale,
+                crate::coder::Entropy::Arithmetic,
+                None,
+            )
+            .unwrap();
+            let td2 = t1.elapsed().as_secs_f64();
+            assert_eq!(dd.coeffs, c);
+            println!(
+                "{path}: file decode {td:.3} s, re-encoded decode {td2:.3} s; {} vs {} bytes ({:.1} %)",
+                a.payload.len(),
+                z.payload.len(),
+                100.0 * (1.0 - a.payload.len() as f64 / z.payload.len() as f64)
+            );
+            println!("pass pl k   arith     raw  saved | lip  off  setA setB sign refine (bytes in pass)");
+            let mut worst = f64::MAX;
+            let mut prev = 0;
+            for (k, (pa, pz)) in a.passes.iter().zip(&z.passes).enumerate() {
+                let r = 100.0 * (1.0 - pa.end as f64 / pz.end.max(1) as f64);
+                if pz.end > 0 {
+                    worst = worst.min(r);
+                }
+                let f = fam.per_pass.get(k).copied().unwrap_or_default();
+                if brief && k + 6 < a.passes.len() {
+                    prev = pa.end;
+                    continue;
+                }
+                println!(
+                    "{k:3} {:3} {} {:7} {:7} {r:5.1} | {:5.0} {:5.0} {:5.0} {:5.0} {:5.0} {:5.0} ({})",
+                    pa.plane,
+                    if pa.kind == PassKind::Sorting { "S" } else { "R" },
+                    pa.end,
+                    pz.end,
+                    f[0] / 8.0,
+                    f[1] / 8.0,
+                    f[2] / 8.0,
+                    f[3] / 8.0,
+                    f[4] / 8.0,
+                    f[5] / 8.0,
+                    pa.end - prev
+                );
+                prev = pa.end;
+            }
+            println!("worst saving {worst:.1} %");
+            println!(
+                "decisions about zero coefficients and all-zero sets cost {:.0} bytes",
+                fam.zero_cost / 8.0
+            );
+            for (k, name) in ["lip", "offspring", "set A", "set B", "sign", "refine"]
+                .iter()
+                .enumerate()
+            {
+                println!(
+                    "{name:10} {:9} decisions {:8.0} bytes {:.3} bits each",
+                    fam.count[k],
+                    fam.cost[k] / 8.0,
+                    fam.cost[k] / fam.count[k].max(1) as f64
                 );
             }
         }

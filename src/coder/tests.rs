@@ -114,9 +114,13 @@ fn layouts() -> Vec<Layout> {
     .collect()
 }
 
+/// Quantisation steps per cell for the distance prediction in these tests (small values).
+const SCALE: u32 = 4;
+
 fn opts(entropy: Entropy) -> CoderOptions {
     CoderOptions {
         entropy,
+        scale: SCALE,
         ..CoderOptions::default()
     }
 }
@@ -129,7 +133,7 @@ fn sq_err(a: &[i32], b: &[i32]) -> f64 {
 }
 
 fn dec(e: &Encoded, l: &Layout, bytes: usize, w: &[u8], ent: Entropy) -> Decoded {
-    decode(&e.payload[..bytes], l, e.top_plane, w, ent, None).unwrap()
+    decode(&e.payload[..bytes], l, e.top_plane, w, SCALE, ent, None).unwrap()
 }
 
 #[test]
@@ -221,7 +225,7 @@ fn check_prefixes(c: &[i32], l: &Layout, ent: Entropy, stride: usize) {
             d.passes_complete > k,
             "{ent:?}: pass {k} not complete at its end"
         );
-        let by_passes = decode(&e.payload, l, e.top_plane, &[], ent, Some(k + 1)).unwrap();
+        let by_passes = decode(&e.payload, l, e.top_plane, &[], SCALE, ent, Some(k + 1)).unwrap();
         assert_eq!(by_passes.passes_complete, k + 1);
         if d.passes_complete == k + 1 {
             assert_eq!(d.coeffs, by_passes.coeffs, "{ent:?} pass {k}");
@@ -291,6 +295,7 @@ fn max_bytes_cuts_a_prefix_of_the_full_payload() {
                 entropy: ent,
                 weights: vec![],
                 max_bytes: Some(m),
+                scale: SCALE,
             };
             let cut = encode(&c, &l, &o).unwrap();
             assert!(cut.payload.len() <= m);
@@ -316,6 +321,7 @@ fn weights_round_trip_and_reorder() {
             entropy: ent,
             weights: w.clone(),
             max_bytes: None,
+            scale: SCALE,
         };
         let e = encode(&c, &l, &o).unwrap();
         let d = dec(&e, &l, e.payload.len(), &w, ent);
@@ -328,7 +334,7 @@ fn weights_round_trip_and_reorder() {
             }
         }
         // Wrong weights length is an error.
-        assert!(decode(&e.payload, &l, e.top_plane, &w[1..], ent, None).is_err());
+        assert!(decode(&e.payload, &l, e.top_plane, &w[1..], SCALE, ent, None).is_err());
     }
     // A weighted magnitude beyond 32 bits is an error, not a wrap.
     let mut big = vec![0i32; c.len()];
@@ -337,6 +343,7 @@ fn weights_round_trip_and_reorder() {
         entropy: Entropy::Arithmetic,
         weights: vec![3; l.len() + 1],
         max_bytes: None,
+        scale: SCALE,
     };
     assert!(encode(&big, &l, &o).is_err());
 }
@@ -344,7 +351,7 @@ fn weights_round_trip_and_reorder() {
 #[test]
 fn bad_arguments_are_errors() {
     let l = Layout::new([9, 7, 5], 3).unwrap();
-    assert!(decode(&[], &l, 32, &[], Entropy::Arithmetic, None).is_err());
+    assert!(decode(&[], &l, 32, &[], SCALE, Entropy::Arithmetic, None).is_err());
     assert!(encode(&[0; 10], &l, &CoderOptions::default()).is_err());
     let bad = CoderOptions {
         weights: vec![40; l.len() + 1],
@@ -361,7 +368,7 @@ fn garbage_decodes_without_panic() {
         let bytes: Vec<u8> = (0..r.below(3000)).map(|_| r.next() as u8).collect();
         let top = (k % 32) as u8;
         for ent in [Entropy::Arithmetic, Entropy::RawDeflate] {
-            let d = decode(&bytes, &l, top, &[], ent, None).unwrap();
+            let d = decode(&bytes, &l, top, &[], SCALE, ent, None).unwrap();
             assert_eq!(d.coeffs.len(), 17 * 13 * 11);
             assert!(d.bytes_used <= bytes.len());
         }
