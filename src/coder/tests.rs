@@ -588,3 +588,55 @@ fn arithmetic_beats_raw_deflate_at_every_pass_on_a_real_field() {
     let d = dec(&a, &l, a.payload.len(), &[], Entropy::Arithmetic);
     assert_eq!(d.coeffs, c);
 }
+
+#[test]
+fn distance_prediction_pays_on_a_thresholded_field() {
+    // spec/SDV.md §13.6a: the field is quantised to h/64, so 64 steps per cell.
+    let (l, c) = torus_field([64, 64, 28], 9);
+    let with = |scale| CoderOptions {
+        scale,
+        ..CoderOptions::default()
+    };
+    let p = encode(&c, &l, &with(64)).unwrap();
+    let q = encode(&c, &l, &with(0)).unwrap();
+    println!(
+        "torus: {} bytes predicted, {} without",
+        p.payload.len(),
+        q.payload.len()
+    );
+    assert!(p.payload.len() < q.payload.len());
+    let d = decode(
+        &p.payload,
+        &l,
+        p.top_plane,
+        &[],
+        64,
+        Entropy::Arithmetic,
+        None,
+    )
+    .unwrap();
+    assert_eq!(d.coeffs, c);
+    // A prefix decodes with the same prediction (the state before each plane).
+    let half = p.passes[p.passes.len() / 2];
+    let d = decode(
+        &p.payload[..half.end],
+        &l,
+        p.top_plane,
+        &[],
+        64,
+        Entropy::Arithmetic,
+        None,
+    )
+    .unwrap();
+    let e = decode(
+        &p.payload,
+        &l,
+        p.top_plane,
+        &[],
+        64,
+        Entropy::Arithmetic,
+        Some(p.passes.len() / 2 + 1),
+    )
+    .unwrap();
+    assert_eq!(d.coeffs, e.coeffs);
+}
