@@ -406,7 +406,7 @@ impl Decoder {
         }
         let h = &self.read.file.header;
         let d = self.decode_coefficients(budget)?;
-        let (coarse, extent) = lifting::inverse_to(&d.coeffs, &self.layout, level);
+        let (coarse, extent) = lifting::inverse_into(d.coeffs, &self.layout, level);
         let full = self.grid();
         let grid = Grid {
             origin: full.origin,

@@ -59,201 +59,585 @@ pub fn try_extract_mesh_at(vol: &Volume<f32>, iso: f32) -> Result<Mesh> {
     if nx < 2 || ny < 2 || nz < 2 {
         return Ok(Mesh::default());
     }
-    let layer = nx * ny;
+    let chunk = nz.div_ceil(8 * rayon::current_num_threads()).max(8);
+    let chunks: Vec<Chunk> = (0..nz.div_ceil(chunk))
+        .into_par_iter()
+        .map(|c| extract_chunk(vol, iso, c * chunk, ((c + 1) * chunk).min(nz)))
+        .collect::<Result<_>>()?;
 
-    // Pass 1: per sample, its inside bit and which of its three forward edges are cut.
-    let mut masks = vec![0u8; n];
-    masks
-        .par_chunks_mut(layer)
-        .enumerate()
-        .for_each(|(k, m)| fill_masks(vol, iso, k, m));
-
-    // Vertex numbering: the first vertex of every row of samples (y, z).
-    let counts: Vec<u64> = masks
-        .par_chunks(nx)
-        .map(|row| {
-            row.iter()
-                .map(|&m| (m & CUT_BITS).count_ones() as u64)
-                .sum()
-        })
-        .collect();
-    let mut row_start = Vec::with_capacity(counts.len() + 1);
+    // Chunk-local vertex numbers become global: add the vertices of the chunks before.
+    let mut bases = Vec::with_capacity(chunks.len());
     let mut total = 0u64;
-    for c in &counts {
-        row_start.push(total);
-        total += c;
+    for c in &chunks {
+        bases.push(total);
+        total += c.positions.len() as u64;
     }
-    row_start.push(total);
     if total > u32::MAX as u64 {
-        return Err(Error::TooLarge(format!(
-            "marching cubes: {total} vertices do not fit 32-bit indices"
-        )));
+        return Err(too_many_vertices(total));
     }
-    let row_start: Vec<u32> = row_start.into_iter().map(|s| s as u32).collect();
-
-    // Pass 2: vertex positions, one layer of samples per task.
     let mut positions = vec![[0f32; 3]; total as usize];
-    let mut slices = Vec::with_capacity(nz);
-    let mut rest = positions.as_mut_slice();
-    for k in 0..nz {
-        let len = (row_start[ny * (k + 1)] - row_start[ny * k]) as usize;
-        let (head, tail) = rest.split_at_mut(len);
-        slices.push(head);
-        rest = tail;
+    let mut triangles = vec![[0u32; 3]; chunks.iter().map(|c| c.triangles.len()).sum()];
+    let mut p_rest = positions.as_mut_slice();
+    let mut t_rest = triangles.as_mut_slice();
+    let mut parts = Vec::with_capacity(chunks.len());
+    for (c, &base) in chunks.iter().zip(&bases) {
+        let (p, pr) = p_rest.split_at_mut(c.positions.len());
+        let (t, tr) = t_rest.split_at_mut(c.triangles.len());
+        parts.push((c, base as u32, p, t));
+        p_rest = pr;
+        t_rest = tr;
     }
-    slices
-        .into_par_iter()
-        .enumerate()
-        .for_each(|(k, out)| place_vertices(vol, iso, &masks, k, out));
-
-    // Pass 3: triangles, one slab of cubes per task, concatenated in slab order.
-    let tables = tables::tables();
-    let slabs: Vec<Vec<[u32; 3]>> = (0..nz - 1)
-        .into_par_iter()
-        .map(|k| slab_triangles(tables, grid.dims, &masks, &row_start, k))
-        .collect();
-    let mut triangles = Vec::with_capacity(slabs.iter().map(Vec::len).sum());
-    for s in slabs {
-        triangles.extend_from_slice(&s);
-    }
+    parts.into_par_iter().for_each(|(c, base, p, t)| {
+        p.copy_from_slice(&c.positions);
+        for (o, tri) in t.iter_mut().zip(&c.triangles) {
+            *o = tri.map(|v| v + base);
+        }
+    });
     Ok(Mesh {
         positions,
         triangles,
     })
 }
 
-/// Masks of layer `k`: [`INSIDE`] and the cut bits of the +x, +y, +z edges.
-fn fill_masks(vol: &Volume<f32>, iso: f32, k: usize, out: &mut [u8]) {
-    let [nx, ny, nz] = vol.grid.dims;
-    let layer = nx * ny;
-    let d = &vol.data;
-    for j in 0..ny {
-        let o = nx * j + layer * k;
-        let cur = &d[o..o + nx];
-        let up_y = (j + 1 < ny).then(|| &d[o + nx..o + 2 * nx]);
-        let up_z = (k + 1 < nz).then(|| &d[o + layer..o + layer + nx]);
-        for (i, m) in out[nx * j..nx * (j + 1)].iter_mut().enumerate() {
-            let s = cur[i] < iso;
-            let mut bits = if s { INSIDE } else { 0 };
-            if i + 1 < nx {
-                bits |= ((cur[i + 1] < iso) != s) as u8;
-            }
-            if let Some(y) = up_y {
-                bits |= (((y[i] < iso) != s) as u8) << 1;
-            }
-            if let Some(z) = up_z {
-                bits |= (((z[i] < iso) != s) as u8) << 2;
-            }
-            *m = bits;
+fn too_many_vertices(n: u64) -> Error {
+    Error::TooLarge(format!(
+        "marching cubes: {n} vertices do not fit 32-bit indices"
+    ))
+}
+
+/// Samples per row segment: the unit of the coarse test that decides where to look.
+const SEG: usize = 32;
+
+/// Coarse flag of a segment: one of its samples, or the sample after it, is inside.
+const SOME_INSIDE: u8 = 1;
+/// Coarse flag of a segment: one of its samples, or the sample after it, is outside.
+const SOME_OUTSIDE: u8 = 2;
+/// Both: the iso surface may cross the segment.
+const STRADDLES: u8 = SOME_INSIDE | SOME_OUTSIDE;
+
+/// `slot` of a segment whose masks were not computed (no cut edge starts in it).
+const NO_SLOT: u32 = u32::MAX;
+
+/// The vertices (in numbering order) of the sample layers `[k0, k1)` and the triangles of the
+/// cubes between layers `k` and `k + 1` for `k` in `[k0, k1)`, `k < nz − 1`. Vertex numbers
+/// count from the chunk's first vertex; those of layer `k1` (owned by the next chunk) follow
+/// on from the chunk's own.
+struct Chunk {
+    positions: Vec<[f32; 3]>,
+    triangles: Vec<[u32; 3]>,
+}
+
+/// One layer of samples `k`, cut along x into row segments of [`SEG`] samples: segment `(b, j)`
+/// holds the samples `i ∈ [SEG·b, SEG·b + SEG)` of row `j`, at index `b + nb·j`.
+struct Layer {
+    k: usize,
+    /// [`SOME_INSIDE`] / [`SOME_OUTSIDE`] of each segment, counting the sample after it (so
+    /// every cube and x edge whose lowest sample is in the segment is covered).
+    flags: Vec<u8>,
+    /// Where each segment's masks are in `masks`, or [`NO_SLOT`].
+    slot: Vec<u32>,
+    /// [`SEG`] masks ([`INSIDE`] and the cut bits of the +x, +y, +z edges) per segment whose
+    /// samples, or their +y or +z neighbours, straddle the iso value: the only segments that
+    /// can own a cut edge.
+    masks: Vec<u8>,
+    /// First vertex of each segment, counted within the layer; one more entry for the end.
+    first: Vec<u32>,
+    /// Number of the layer's first vertex within the chunk.
+    base: u32,
+}
+
+/// The sample span along x of segment `b` in a row of `nx` samples.
+#[inline]
+fn span(b: usize, nx: usize) -> std::ops::Range<usize> {
+    SEG * b..(SEG * b + SEG).min(nx)
+}
+
+/// Flags of layer `k` (the coarse test: one read of each sample).
+fn layer_flags(vol: &Volume<f32>, iso: f32, k: usize, flags: &mut Vec<u8>) {
+    let [nx, ny, _] = vol.grid.dims;
+    let nb = nx.div_ceil(SEG);
+    let layer = &vol.data[nx * ny * k..nx * ny * (k + 1)];
+    flags.clear();
+    flags.resize(nb * ny, 0);
+    for (f, row) in flags.chunks_exact_mut(nb).zip(layer.chunks_exact(nx)) {
+        for (b, f) in f.iter_mut().enumerate() {
+            let s = span(b, nx);
+            let v = &row[s.start..(s.end + 1).min(nx)];
+            let inside: u32 = v.iter().map(|&v| (v < iso) as u32).sum();
+            *f = ((inside > 0) as u8 * SOME_INSIDE)
+                | ((inside < v.len() as u32) as u8 * SOME_OUTSIDE);
         }
     }
 }
 
-/// Positions of the vertices owned by layer `k`, in numbering order.
-fn place_vertices(vol: &Volume<f32>, iso: f32, masks: &[u8], k: usize, out: &mut [[f32; 3]]) {
-    let g = vol.grid;
-    let [nx, ny, _] = g.dims;
-    let layer = nx * ny;
-    let stride = [1, nx, layer];
-    let mut next = 0;
+/// Masks and vertex numbering of layer `l` (its flags set), given the flags of layer `k + 1`
+/// (empty for the last layer); with `positions`, also its vertices.
+fn layer_masks(
+    vol: &Volume<f32>,
+    iso: f32,
+    l: &mut Layer,
+    up: &[u8],
+    positions: Option<&mut Vec<[f32; 3]>>,
+) {
+    let [nx, ny, nz] = vol.grid.dims;
+    let nb = nx.div_ceil(SEG);
+    let k = l.k;
+    let plane = nx * ny;
+    let d = &vol.data;
+    l.slot.clear();
+    l.slot.resize(nb * ny, NO_SLOT);
+    l.first.clear();
+    l.masks.clear();
+    let mut count = 0u32;
     for j in 0..ny {
-        for i in 0..nx {
-            let idx = i + nx * j + layer * k;
-            let m = masks[idx];
+        let o = nx * j + plane * k;
+        let cur = &d[o..o + nx];
+        let up_y = (j + 1 < ny).then(|| &d[o + nx..o + 2 * nx]);
+        let up_z = (k + 1 < nz).then(|| &d[o + plane..o + plane + nx]);
+        for b in 0..nb {
+            let g = b + nb * j;
+            l.first.push(count);
+            let mut f = l.flags[g];
+            if j + 1 < ny {
+                f |= l.flags[g + nb];
+            }
+            if k + 1 < nz {
+                f |= up[g];
+            }
+            if f != STRADDLES {
+                continue;
+            }
+            let s = span(b, nx);
+            let at = l.masks.len();
+            l.masks.resize(at + SEG, 0);
+            let m = &mut l.masks[at..at + s.len()];
+            for (m, &v) in m.iter_mut().zip(&cur[s.clone()]) {
+                *m = (v < iso) as u8 * INSIDE;
+            }
+            // Cut bits: the edge's far sample is on the other side.
+            let last = s.end.min(nx - 1) - s.start;
+            for (t, m) in m[..last].iter_mut().enumerate() {
+                let far = (cur[s.start + t + 1] < iso) as u8 * INSIDE;
+                *m |= ((*m ^ far) >> 3) & 1;
+            }
+            if let Some(y) = up_y {
+                for (m, &v) in m.iter_mut().zip(&y[s.clone()]) {
+                    let far = (v < iso) as u8 * INSIDE;
+                    *m |= ((*m ^ far) >> 2) & 2;
+                }
+            }
+            if let Some(z) = up_z {
+                for (m, &v) in m.iter_mut().zip(&z[s.clone()]) {
+                    let far = (v < iso) as u8 * INSIDE;
+                    *m |= ((*m ^ far) >> 1) & 4;
+                }
+            }
+            count += m.iter().map(|&m| (m & CUT_BITS).count_ones()).sum::<u32>();
+            l.slot[g] = (at / SEG) as u32;
+        }
+    }
+    l.first.push(count);
+    let Some(out) = positions else {
+        return;
+    };
+    let g = vol.grid;
+    let stride = [1, nx, plane];
+    for (g_idx, &s) in l.slot.iter().enumerate() {
+        if s == NO_SLOT {
+            continue;
+        }
+        let (b, j) = (g_idx % nb, g_idx / nb);
+        let masks = &l.masks[s as usize * SEG..][..SEG];
+        for (i, &m) in span(b, nx).zip(masks) {
             if m & CUT_BITS == 0 {
                 continue;
             }
+            let idx = i + nx * j + plane * k;
             let at = [i as f64, j as f64, k as f64];
             for (a, &step) in stride.iter().enumerate() {
                 if m & (1 << a) == 0 {
                     continue;
                 }
-                let va = vol.data[idx] as f64;
-                let vb = vol.data[idx + step] as f64;
+                let va = d[idx] as f64;
+                let vb = d[idx + step] as f64;
                 let mut t = (iso as f64 - va) / (vb - va);
                 if !t.is_finite() {
                     t = 0.5;
                 }
                 let t = t.clamp(0.0, 1.0);
-                let mut p = [0f32; 3];
-                for b in 0..3 {
-                    let c = if b == a { at[b] + t } else { at[b] };
-                    p[b] = (g.origin[b] + g.h * c) as f32;
+                let mut pos = [0f32; 3];
+                for c in 0..3 {
+                    let x = if c == a { at[c] + t } else { at[c] };
+                    pos[c] = (g.origin[c] + g.h * x) as f32;
                 }
-                out[next] = p;
-                next += 1;
+                out.push(pos);
             }
         }
     }
 }
 
-/// Triangles of the cubes between sample layers `k` and `k + 1`.
+impl Layer {
+    fn new(k: usize) -> Layer {
+        Layer {
+            k,
+            flags: Vec::new(),
+            slot: Vec::new(),
+            masks: Vec::new(),
+            first: Vec::new(),
+            base: 0,
+        }
+    }
+
+    /// Vertices owned by the layer.
+    fn vertices(&self) -> u32 {
+        self.first.last().copied().unwrap_or(0)
+    }
+
+    /// The masks of segment `g` into `out[..SEG]`, and the first of segment `g + 1` (if
+    /// `next`) into `out[SEG]`: the stored ones, or for a segment without masks its uniform
+    /// inside bit.
+    fn row_masks(&self, g: usize, next: bool, out: &mut [u8; SEG + 1]) {
+        let uniform = |g: usize| {
+            if self.flags[g] == SOME_INSIDE {
+                INSIDE
+            } else {
+                0
+            }
+        };
+        match self.slot[g] {
+            NO_SLOT => out[..SEG].fill(uniform(g)),
+            s => out[..SEG].copy_from_slice(&self.masks[s as usize * SEG..][..SEG]),
+        }
+        if next {
+            out[SEG] = match self.slot[g + 1] {
+                NO_SLOT => uniform(g + 1),
+                s => self.masks[s as usize * SEG],
+            };
+        }
+    }
+}
+
+/// Marching cubes over layers `[k0, k1)`: each layer's flags, masks and vertices, then the
+/// triangles of each slab once both its layers are done, so every sample is read from memory
+/// about once and then from cache.
+fn extract_chunk(vol: &Volume<f32>, iso: f32, k0: usize, k1: usize) -> Result<Chunk> {
+    let [_, _, nz] = vol.grid.dims;
+    let tables = tables::tables();
+    let mut out = Chunk {
+        positions: Vec::new(),
+        triangles: Vec::new(),
+    };
+    let last = k1.min(nz - 1);
+    let mut prev: Option<Layer> = None;
+    let mut cur = Layer::new(k0);
+    layer_flags(vol, iso, k0, &mut cur.flags);
+    let mut up = Layer::new(k0 + 1);
+    let mut base = 0u64;
+    for k in k0..=last {
+        if k + 1 < nz {
+            up.k = k + 1;
+            layer_flags(vol, iso, k + 1, &mut up.flags);
+        } else {
+            up.flags.clear();
+        }
+        let own = k < k1;
+        layer_masks(
+            vol,
+            iso,
+            &mut cur,
+            &up.flags,
+            own.then_some(&mut out.positions),
+        );
+        cur.base = base as u32;
+        base += cur.vertices() as u64;
+        if base > u32::MAX as u64 {
+            return Err(too_many_vertices(base));
+        }
+        if let Some(p) = &prev {
+            slab_triangles(tables, vol.grid.dims, p, &cur, &mut out.triangles);
+        }
+        // Recycle the buffers: the layer below becomes the next `up`.
+        let spare = prev.replace(cur);
+        cur = std::mem::replace(&mut up, spare.unwrap_or_else(|| Layer::new(0)));
+    }
+    Ok(out)
+}
+
+/// Triangles of the cubes between layers `lo` and `hi = lo + 1`, visiting only the row segments
+/// whose corners straddle the iso value, and in them only the cubes that are cut.
 fn slab_triangles(
     tables: &tables::Tables,
     dims: [usize; 3],
-    masks: &[u8],
-    row_start: &[u32],
-    k: usize,
-) -> Vec<[u32; 3]> {
+    lo: &Layer,
+    hi: &Layer,
+    out: &mut Vec<[u32; 3]>,
+) {
     let [nx, ny, _] = dims;
-    let layer = nx * ny;
-    // Offset of corner c = (dx, dy, dz) from the cube's lowest sample.
-    let corner_offset: [usize; 8] =
-        std::array::from_fn(|c| (c & 1) + nx * ((c >> 1) & 1) + layer * ((c >> 2) & 1));
-    let mut out = Vec::new();
+    let nb = nx.div_ceil(SEG);
+    // Row r = dy + 2·dz of the four sample rows (dy, dz) a row of cubes touches.
+    let layers = [lo, lo, hi, hi];
+    let mut masks = [[0u8; SEG + 1]; 4];
+    // First vertex owned by each sample of the four rows (and the sample after).
+    let mut first = [[0u32; SEG + 1]; 4];
     for j in 0..ny - 1 {
-        // Next vertex number in each of the four sample rows (dy, dz) this row of cubes touches,
-        // at the sample of the current cube's lower x.
-        let mut next: [u32; 4] = std::array::from_fn(|r| {
-            let (dy, dz) = (r & 1, r >> 1);
-            row_start[(j + dy) + ny * (k + dz)]
-        });
-        let rows = [
-            j + ny * k,
-            j + 1 + ny * k,
-            j + ny * (k + 1),
-            j + 1 + ny * (k + 1),
-        ];
-        if rows.iter().all(|&r| row_start[r] == row_start[r + 1]) {
-            // No cut edge in any of the four sample rows: every cube in this row is empty.
-            continue;
-        }
-        let row = nx * j + layer * k;
-        for i in 0..nx - 1 {
-            let base = row + i;
-            let m: [u8; 8] = std::array::from_fn(|c| masks[base + corner_offset[c]]);
-            let config = (0..8).fold(0usize, |acc, c| {
-                acc | ((((m[c] & INSIDE) != 0) as usize) << c)
-            });
-            let case = tables.case(config);
-            if !case.is_empty() {
-                // First vertex number owned by the sample at each corner.
-                let first: [u32; 8] = std::array::from_fn(|c| {
-                    let r = ((c >> 1) & 1) | (((c >> 2) & 1) << 1);
-                    if c & 1 == 0 {
-                        next[r]
-                    } else {
-                        next[r] + (m[c & !1] & CUT_BITS).count_ones()
-                    }
+        for b in 0..nb {
+            let g = b + nb * j;
+            let f = lo.flags[g] | lo.flags[g + nb] | hi.flags[g] | hi.flags[g + nb];
+            if f != STRADDLES {
+                continue;
+            }
+            let s = span(b, nx);
+            let cubes = s.end.min(nx - 1) - s.start;
+            let (mut all_in, mut any_in) = (u64::MAX, 0u64);
+            for r in 0..4 {
+                let l = layers[r];
+                let gr = g + nb * (r & 1);
+                l.row_masks(gr, b + 1 < nb, &mut masks[r]);
+                let mut next = l.base + l.first[gr];
+                let mut inside = 0u64;
+                for (x, (&m, f)) in masks[r].iter().zip(first[r].iter_mut()).enumerate() {
+                    *f = next;
+                    next += (m & CUT_BITS).count_ones();
+                    inside |= (((m & INSIDE) != 0) as u64) << x;
+                }
+                all_in &= inside;
+                any_in |= inside;
+            }
+            // Cube x is cut unless its eight corners are all inside or all outside.
+            let uniform_in = all_in & (all_in >> 1);
+            let uniform_out = !any_in & !(any_in >> 1);
+            let mut cut = !(uniform_in | uniform_out) & ((1u64 << cubes) - 1);
+            while cut != 0 {
+                let x = cut.trailing_zeros() as usize;
+                cut &= cut - 1;
+                let m: [u8; 8] = std::array::from_fn(|c| masks[c >> 1][x + (c & 1)]);
+                let config = (0..8).fold(0usize, |acc, c| {
+                    acc | ((((m[c] & INSIDE) != 0) as usize) << c)
                 });
+                let corner_first: [u32; 8] = std::array::from_fn(|c| first[c >> 1][x + (c & 1)]);
                 let vertex = |e: u8| -> u32 {
                     let a = e / 4;
-                    let lo = tables::EDGE_CORNERS[e as usize][0] as usize;
-                    first[lo] + (m[lo] & ((1u8 << a) - 1)).count_ones()
+                    let c = tables::EDGE_CORNERS[e as usize][0] as usize;
+                    corner_first[c] + (m[c] & ((1u8 << a) - 1)).count_ones()
                 };
-                out.extend(case.iter().map(|t| t.map(vertex)));
-            }
-            for (r, n) in next.iter_mut().enumerate() {
-                *n += (m[(r & 1) << 1 | (r >> 1) << 2] & CUT_BITS).count_ones();
+                out.extend(tables.case(config).iter().map(|t| t.map(vertex)));
             }
         }
     }
-    out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    /// The extraction as first written, visiting every cell: the oracle the sparse passes
+    /// must match triangle for triangle.
+    mod dense {
+        use super::super::*;
+
+        pub fn extract(vol: &Volume<f32>, iso: f32) -> Mesh {
+            let grid = vol.grid;
+            let n = grid.len();
+            let [nx, ny, nz] = grid.dims;
+            if nx < 2 || ny < 2 || nz < 2 {
+                return Mesh::default();
+            }
+            let layer = nx * ny;
+
+            // Pass 1: per sample, its inside bit and which of its three forward edges are cut.
+            let mut masks = vec![0u8; n];
+            masks
+                .par_chunks_mut(layer)
+                .enumerate()
+                .for_each(|(k, m)| fill_masks(vol, iso, k, m));
+
+            // Vertex numbering: the first vertex of every row of samples (y, z).
+            let counts: Vec<u64> = masks
+                .par_chunks(nx)
+                .map(|row| {
+                    row.iter()
+                        .map(|&m| (m & CUT_BITS).count_ones() as u64)
+                        .sum()
+                })
+                .collect();
+            let mut row_start = Vec::with_capacity(counts.len() + 1);
+            let mut total = 0u64;
+            for c in &counts {
+                row_start.push(total);
+                total += c;
+            }
+            row_start.push(total);
+            if total > u32::MAX as u64 {
+                panic!("too many vertices");
+            }
+            let row_start: Vec<u32> = row_start.into_iter().map(|s| s as u32).collect();
+
+            // Pass 2: vertex positions, one layer of samples per task.
+            let mut positions = vec![[0f32; 3]; total as usize];
+            let mut slices = Vec::with_capacity(nz);
+            let mut rest = positions.as_mut_slice();
+            for k in 0..nz {
+                let len = (row_start[ny * (k + 1)] - row_start[ny * k]) as usize;
+                let (head, tail) = rest.split_at_mut(len);
+                slices.push(head);
+                rest = tail;
+            }
+            slices
+                .into_par_iter()
+                .enumerate()
+                .for_each(|(k, out)| place_vertices(vol, iso, &masks, k, out));
+
+            // Pass 3: triangles, one slab of cubes per task, concatenated in slab order.
+            let tables = tables::tables();
+            let slabs: Vec<Vec<[u32; 3]>> = (0..nz - 1)
+                .into_par_iter()
+                .map(|k| slab_triangles(tables, grid.dims, &masks, &row_start, k))
+                .collect();
+            let mut triangles = Vec::with_capacity(slabs.iter().map(Vec::len).sum());
+            for s in slabs {
+                triangles.extend_from_slice(&s);
+            }
+            Mesh {
+                positions,
+                triangles,
+            }
+        }
+
+        /// Masks of layer `k`: [`INSIDE`] and the cut bits of the +x, +y, +z edges.
+        fn fill_masks(vol: &Volume<f32>, iso: f32, k: usize, out: &mut [u8]) {
+            let [nx, ny, nz] = vol.grid.dims;
+            let layer = nx * ny;
+            let d = &vol.data;
+            for j in 0..ny {
+                let o = nx * j + layer * k;
+                let cur = &d[o..o + nx];
+                let up_y = (j + 1 < ny).then(|| &d[o + nx..o + 2 * nx]);
+                let up_z = (k + 1 < nz).then(|| &d[o + layer..o + layer + nx]);
+                for (i, m) in out[nx * j..nx * (j + 1)].iter_mut().enumerate() {
+                    let s = cur[i] < iso;
+                    let mut bits = if s { INSIDE } else { 0 };
+                    if i + 1 < nx {
+                        bits |= ((cur[i + 1] < iso) != s) as u8;
+                    }
+                    if let Some(y) = up_y {
+                        bits |= (((y[i] < iso) != s) as u8) << 1;
+                    }
+                    if let Some(z) = up_z {
+                        bits |= (((z[i] < iso) != s) as u8) << 2;
+                    }
+                    *m = bits;
+                }
+            }
+        }
+
+        /// Positions of the vertices owned by layer `k`, in numbering order.
+        fn place_vertices(
+            vol: &Volume<f32>,
+            iso: f32,
+            masks: &[u8],
+            k: usize,
+            out: &mut [[f32; 3]],
+        ) {
+            let g = vol.grid;
+            let [nx, ny, _] = g.dims;
+            let layer = nx * ny;
+            let stride = [1, nx, layer];
+            let mut next = 0;
+            for j in 0..ny {
+                for i in 0..nx {
+                    let idx = i + nx * j + layer * k;
+                    let m = masks[idx];
+                    if m & CUT_BITS == 0 {
+                        continue;
+                    }
+                    let at = [i as f64, j as f64, k as f64];
+                    for (a, &step) in stride.iter().enumerate() {
+                        if m & (1 << a) == 0 {
+                            continue;
+                        }
+                        let va = vol.data[idx] as f64;
+                        let vb = vol.data[idx + step] as f64;
+                        let mut t = (iso as f64 - va) / (vb - va);
+                        if !t.is_finite() {
+                            t = 0.5;
+                        }
+                        let t = t.clamp(0.0, 1.0);
+                        let mut p = [0f32; 3];
+                        for b in 0..3 {
+                            let c = if b == a { at[b] + t } else { at[b] };
+                            p[b] = (g.origin[b] + g.h * c) as f32;
+                        }
+                        out[next] = p;
+                        next += 1;
+                    }
+                }
+            }
+        }
+
+        /// Triangles of the cubes between sample layers `k` and `k + 1`.
+        fn slab_triangles(
+            tables: &tables::Tables,
+            dims: [usize; 3],
+            masks: &[u8],
+            row_start: &[u32],
+            k: usize,
+        ) -> Vec<[u32; 3]> {
+            let [nx, ny, _] = dims;
+            let layer = nx * ny;
+            // Offset of corner c = (dx, dy, dz) from the cube's lowest sample.
+            let corner_offset: [usize; 8] =
+                std::array::from_fn(|c| (c & 1) + nx * ((c >> 1) & 1) + layer * ((c >> 2) & 1));
+            let mut out = Vec::new();
+            for j in 0..ny - 1 {
+                // Next vertex number in each of the four sample rows (dy, dz) this row of cubes touches,
+                // at the sample of the current cube's lower x.
+                let mut next: [u32; 4] = std::array::from_fn(|r| {
+                    let (dy, dz) = (r & 1, r >> 1);
+                    row_start[(j + dy) + ny * (k + dz)]
+                });
+                let rows = [
+                    j + ny * k,
+                    j + 1 + ny * k,
+                    j + ny * (k + 1),
+                    j + 1 + ny * (k + 1),
+                ];
+                if rows.iter().all(|&r| row_start[r] == row_start[r + 1]) {
+                    // No cut edge in any of the four sample rows: every cube in this row is empty.
+                    continue;
+                }
+                let row = nx * j + layer * k;
+                for i in 0..nx - 1 {
+                    let base = row + i;
+                    let m: [u8; 8] = std::array::from_fn(|c| masks[base + corner_offset[c]]);
+                    let config = (0..8).fold(0usize, |acc, c| {
+                        acc | ((((m[c] & INSIDE) != 0) as usize) << c)
+                    });
+                    let case = tables.case(config);
+                    if !case.is_empty() {
+                        // First vertex number owned by the sample at each corner.
+                        let first: [u32; 8] = std::array::from_fn(|c| {
+                            let r = ((c >> 1) & 1) | (((c >> 2) & 1) << 1);
+                            if c & 1 == 0 {
+                                next[r]
+                            } else {
+                                next[r] + (m[c & !1] & CUT_BITS).count_ones()
+                            }
+                        });
+                        let vertex = |e: u8| -> u32 {
+                            let a = e / 4;
+                            let lo = tables::EDGE_CORNERS[e as usize][0] as usize;
+                            first[lo] + (m[lo] & ((1u8 << a) - 1)).count_ones()
+                        };
+                        out.extend(case.iter().map(|t| t.map(vertex)));
+                    }
+                    for (r, n) in next.iter_mut().enumerate() {
+                        *n += (m[(r & 1) << 1 | (r >> 1) << 2] & CUT_BITS).count_ones();
+                    }
+                }
+            }
+            out
+        }
+    }
+
     use crate::volume::Grid;
     use std::f64::consts::PI;
 
@@ -488,6 +872,76 @@ mod tests {
         assert!(rel(mesh.signed_volume(), 4.0 / 3.0 * PI * 0.027) < 0.01);
         // Above every sample: all inside, nothing to extract.
         assert!(extract_mesh_at(&vol, 10.0).triangles.is_empty());
+    }
+
+    /// The sparse passes give the dense oracle's mesh exactly (same vertices, same triangles,
+    /// same order) on grids whose x extent is and is not a multiple of the segment length,
+    /// with surfaces crossing segment boundaries, noise, NaN samples and other iso values.
+    #[test]
+    fn sparse_extraction_matches_the_dense_oracle() {
+        let mut cases: Vec<(Volume<f32>, f32)> = Vec::new();
+        for dims in [
+            [70, 41, 37],
+            [33, 2, 5],
+            [64, 64, 64],
+            [31, 45, 29],
+            [97, 3, 40],
+        ] {
+            let grid = Grid {
+                origin: [0.1, -0.2, 0.3],
+                h: 1.0 / 40.0,
+                dims,
+            };
+            let h = grid.h;
+            let centre = grid.position(dims[0] * 3 / 5, dims[1] / 2, dims[2] / 2);
+            let mut a = Volume::filled(grid, 0f32);
+            let mut rng = Rng(dims.iter().product::<usize>() as u64 | 1);
+            for k in 0..dims[2] {
+                for j in 0..dims[1] {
+                    for i in 0..dims[0] {
+                        let p = grid.position(i, j, k);
+                        let d =
+                            sphere(centre, 0.4 * h * dims[0] as f64)(p).min(torus(0.3, 0.08)(p));
+                        a.set(i, j, k, d as f32);
+                    }
+                }
+            }
+            cases.push((a.clone(), 0.0));
+            cases.push((a.clone(), 0.05));
+            let mut b = a.clone();
+            for v in b.data.iter_mut() {
+                *v = (2.0 * rng.uniform() - 1.0) as f32;
+                if rng.next() % 50 == 0 {
+                    *v = f32::NAN;
+                }
+            }
+            cases.push((b, 0.0));
+            // Sparse specks: single inside samples, some on segment boundaries.
+            let mut c = Volume::filled(grid, 1f32);
+            for t in 0..40 {
+                let i = [0, 31, 32, 33, 63, 64, 65][t % 7].min(dims[0] - 1);
+                let j = (t * 7) % dims[1];
+                let k = (t * 13) % dims[2];
+                c.set(i, j, k, -1.0);
+            }
+            cases.push((c, 0.0));
+        }
+        for (vol, iso) in &cases {
+            let got = extract_mesh_at(vol, *iso);
+            let want = dense::extract(vol, *iso);
+            assert!(!want.triangles.is_empty(), "{:?}", vol.grid.dims);
+            assert_eq!(got.positions.len(), want.positions.len());
+            assert!(
+                got.positions == want.positions,
+                "{:?} iso {iso}",
+                vol.grid.dims
+            );
+            assert!(
+                got.triangles == want.triangles,
+                "{:?} iso {iso}",
+                vol.grid.dims
+            );
+        }
     }
 
     #[test]

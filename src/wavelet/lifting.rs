@@ -23,16 +23,17 @@ use rayon::prelude::*;
 
 use super::layout::{Layout, Step};
 
-/// `⌊(a + b) / 2⌋`, exact for all `i32`.
+/// `⌊(a + b) / 2⌋`, exact for all `i32` (no widening: `a = 2a' + r`, `b = 2b' + s` give
+/// `a' + b' + (r & s)`), so the compiler can keep eight or sixteen lanes per vector.
 #[inline]
 fn half(a: i32, b: i32) -> i32 {
-    ((a as i64 + b as i64) >> 1) as i32
+    (a >> 1) + (b >> 1) + (a & b & 1)
 }
 
-/// `⌊(a + b + 2) / 4⌋`, exact for all `i32`.
+/// `⌊(a + b + 2) / 4⌋`, exact for all `i32` (by the remainders modulo 4, as [`half`]).
 #[inline]
 fn quarter(a: i32, b: i32) -> i32 {
-    ((a as i64 + b as i64 + 2) >> 2) as i32
+    (a >> 2) + (b >> 2) + (((a & 3) + (b & 3) + 2) >> 2)
 }
 
 /// One forward step on the line `x` (`n = x.len() ≥ 2`), written deinterleaved to `out`
@@ -45,19 +46,23 @@ pub fn forward_line(x: &[i32], out: &mut [i32]) {
     assert!(n >= 2 && out.len() == n, "lifting line of {n} samples");
     let ns = n.div_ceil(2);
     let nd = n / 2;
+    // Predictions with both neighbours inside the line: 2i + 2 < n.
+    let m = (n - 1) / 2;
     let (s, d) = out.split_at_mut(ns);
-    for i in 0..nd {
-        let r = if 2 * i + 2 < n {
-            x[2 * i + 2]
-        } else {
-            x[n - 2]
-        };
-        d[i] = x[2 * i + 1].wrapping_sub(half(x[2 * i], r));
+    for (i, di) in d[..m].iter_mut().enumerate() {
+        *di = x[2 * i + 1].wrapping_sub(half(x[2 * i], x[2 * i + 2]));
     }
-    for i in 0..ns {
-        let dl = d[i.saturating_sub(1)];
-        let dr = d[i.min(nd - 1)];
-        s[i] = x[2 * i].wrapping_add(quarter(dl, dr));
+    if nd > m {
+        // Even n: the last odd sample mirrors x[n] to x[n − 2].
+        d[nd - 1] = x[n - 1].wrapping_sub(x[n - 2]);
+    }
+    s[0] = x[0].wrapping_add(quarter(d[0], d[0]));
+    for i in 1..nd {
+        s[i] = x[2 * i].wrapping_add(quarter(d[i - 1], d[i]));
+    }
+    if ns > nd {
+        // Odd n: d[nd] mirrors to d[nd − 1].
+        s[nd] = x[2 * nd].wrapping_add(quarter(d[nd - 1], d[nd - 1]));
     }
 }
 
@@ -70,146 +75,291 @@ pub fn inverse_line(c: &[i32], out: &mut [i32]) {
     assert!(n >= 2 && out.len() == n, "lifting line of {n} samples");
     let ns = n.div_ceil(2);
     let nd = n / 2;
+    let m = (n - 1) / 2;
     let (s, d) = c.split_at(ns);
-    for i in 0..ns {
-        let dl = d[i.saturating_sub(1)];
-        let dr = d[i.min(nd - 1)];
-        out[2 * i] = s[i].wrapping_sub(quarter(dl, dr));
+    out[0] = s[0].wrapping_sub(quarter(d[0], d[0]));
+    for i in 1..nd {
+        out[2 * i] = s[i].wrapping_sub(quarter(d[i - 1], d[i]));
     }
-    for i in 0..nd {
-        let r = if 2 * i + 2 < n {
-            out[2 * i + 2]
+    if ns > nd {
+        out[2 * nd] = s[nd].wrapping_sub(quarter(d[nd - 1], d[nd - 1]));
+    }
+    for i in 0..m {
+        out[2 * i + 1] = d[i].wrapping_add(half(out[2 * i], out[2 * i + 2]));
+    }
+    if nd > m {
+        out[n - 1] = d[nd - 1].wrapping_add(out[n - 2]);
+    }
+}
+
+/// [`forward_line`] in place on a contiguous line: the even and odd samples are first split
+/// into `ev` and `od` (scratch), so every loop after that runs on contiguous lanes.
+fn forward_in_place(row: &mut [i32], ev: &mut Vec<i32>, od: &mut Vec<i32>) {
+    let n = row.len();
+    let ns = n.div_ceil(2);
+    let nd = n / 2;
+    let m = (n - 1) / 2;
+    ev.resize(ns, 0);
+    od.resize(nd, 0);
+    for ((e, o), p) in ev.iter_mut().zip(od.iter_mut()).zip(row.chunks_exact(2)) {
+        *e = p[0];
+        *o = p[1];
+    }
+    if ns > nd {
+        ev[nd] = row[n - 1];
+    }
+    let (s, d) = row.split_at_mut(ns);
+    for (((d, &o), &a), &b) in d[..m].iter_mut().zip(&od[..m]).zip(&ev[..m]).zip(&ev[1..]) {
+        *d = o.wrapping_sub(half(a, b));
+    }
+    if nd > m {
+        d[nd - 1] = od[nd - 1].wrapping_sub(ev[nd - 1]);
+    }
+    s[0] = ev[0].wrapping_add(quarter(d[0], d[0]));
+    for (((s, &e), &l), &r) in s[1..nd]
+        .iter_mut()
+        .zip(&ev[1..nd])
+        .zip(&d[..nd - 1])
+        .zip(&d[1..])
+    {
+        *s = e.wrapping_add(quarter(l, r));
+    }
+    if ns > nd {
+        s[nd] = ev[nd].wrapping_add(quarter(d[nd - 1], d[nd - 1]));
+    }
+}
+
+/// [`inverse_line`] in place on a contiguous line, through the scratch `ev` and `od`.
+fn inverse_in_place(row: &mut [i32], ev: &mut Vec<i32>, od: &mut Vec<i32>) {
+    let n = row.len();
+    let ns = n.div_ceil(2);
+    let nd = n / 2;
+    let m = (n - 1) / 2;
+    ev.resize(ns, 0);
+    od.resize(nd, 0);
+    let (s, d) = row.split_at(ns);
+    ev[0] = s[0].wrapping_sub(quarter(d[0], d[0]));
+    for (((e, &s), &l), &r) in ev[1..nd]
+        .iter_mut()
+        .zip(&s[1..nd])
+        .zip(&d[..nd - 1])
+        .zip(&d[1..])
+    {
+        *e = s.wrapping_sub(quarter(l, r));
+    }
+    if ns > nd {
+        ev[nd] = s[nd].wrapping_sub(quarter(d[nd - 1], d[nd - 1]));
+    }
+    for (((o, &d), &a), &b) in od[..m].iter_mut().zip(&d[..m]).zip(&ev[..m]).zip(&ev[1..]) {
+        *o = d.wrapping_add(half(a, b));
+    }
+    if nd > m {
+        od[nd - 1] = d[nd - 1].wrapping_add(ev[nd - 1]);
+    }
+    for ((p, &e), &o) in row.chunks_exact_mut(2).zip(ev.iter()).zip(od.iter()) {
+        p[0] = e;
+        p[1] = o;
+    }
+    if ns > nd {
+        row[n - 1] = ev[nd];
+    }
+}
+
+/// Forward step along the rows' axis: `rows` are the `n` samples of each of `w` parallel
+/// lines (row `k` holds sample `k` of every line), transformed in place. `d` is scratch for
+/// the high half (`⌊n/2⌋·w`): the predictions go there, the updates overwrite the low rows in
+/// increasing order (row `i` is read for the last time before it is written), then the
+/// high half is copied behind them. Each row is read and written once.
+fn forward_rows(rows: &mut [&mut [i32]], d: &mut Vec<i32>) {
+    let n = rows.len();
+    let w = rows[0].len();
+    let ns = n.div_ceil(2);
+    let nd = n / 2;
+    let m = (n - 1) / 2;
+    d.clear();
+    d.resize(nd * w, 0);
+    for (i, di) in d.chunks_exact_mut(w).enumerate() {
+        let (a, b) = (&*rows[2 * i], &*rows[2 * i + 1]);
+        let c = if i < m {
+            &*rows[2 * i + 2]
         } else {
-            out[n - 2]
+            &*rows[n - 2]
         };
-        out[2 * i + 1] = d[i].wrapping_add(half(out[2 * i], r));
-    }
-}
-
-/// A set of `w` parallel lines of `n` samples inside a buffer: sample `k` of lane `l` is at
-/// `first + k·stride + l·lane`.
-#[derive(Clone, Copy)]
-struct Lines {
-    first: usize,
-    stride: usize,
-    n: usize,
-    lane: usize,
-    w: usize,
-}
-
-impl Lines {
-    #[inline]
-    fn at(&self, k: usize, l: usize) -> usize {
-        self.first + k * self.stride + l * self.lane
-    }
-}
-
-/// Forward step on every lane of `v` in `data`; `scratch` (≥ `n·w`) holds the result row by
-/// row (`[k][l]`) before it is written back.
-fn forward_lines(data: &mut [i32], v: Lines, scratch: &mut [i32]) {
-    let (n, w) = (v.n, v.w);
-    let ns = n.div_ceil(2);
-    let nd = n / 2;
-    let (s, d) = scratch[..n * w].split_at_mut(ns * w);
-    for i in 0..nd {
-        let r = if 2 * i + 2 < n { 2 * i + 2 } else { n - 2 };
-        for l in 0..w {
-            let p = half(data[v.at(2 * i, l)], data[v.at(r, l)]);
-            d[i * w + l] = data[v.at(2 * i + 1, l)].wrapping_sub(p);
+        for (((o, &a), &b), &c) in di.iter_mut().zip(a).zip(b).zip(c) {
+            *o = b.wrapping_sub(half(a, c));
         }
     }
     for i in 0..ns {
-        let il = i.saturating_sub(1);
-        let ir = i.min(nd - 1);
-        for l in 0..w {
-            let u = quarter(d[il * w + l], d[ir * w + l]);
-            s[i * w + l] = data[v.at(2 * i, l)].wrapping_add(u);
+        let dl = &d[i.saturating_sub(1) * w..][..w];
+        let dr = &d[i.min(nd - 1) * w..][..w];
+        if i == 0 {
+            for ((o, &l), &r) in rows[0].iter_mut().zip(dl).zip(dr) {
+                *o = o.wrapping_add(quarter(l, r));
+            }
+        } else {
+            let (lo, hi) = rows.split_at_mut(2 * i);
+            for (((o, &x), &l), &r) in lo[i].iter_mut().zip(&*hi[0]).zip(dl).zip(dr) {
+                *o = x.wrapping_add(quarter(l, r));
+            }
         }
     }
-    for k in 0..n {
-        for l in 0..w {
-            data[v.at(k, l)] = scratch[k * w + l];
+    for (row, di) in rows[ns..].iter_mut().zip(d.chunks_exact(w)) {
+        row.copy_from_slice(di);
+    }
+}
+
+/// Undoes [`forward_rows`]: the high half is saved to `d`, the even samples are rebuilt in
+/// decreasing order (row `2i` is written only after row `2i` of the low half was read), then
+/// the odd ones.
+fn inverse_rows(rows: &mut [&mut [i32]], d: &mut Vec<i32>) {
+    let n = rows.len();
+    let w = rows[0].len();
+    let ns = n.div_ceil(2);
+    let nd = n / 2;
+    let m = (n - 1) / 2;
+    d.clear();
+    for row in &rows[ns..] {
+        d.extend_from_slice(row);
+    }
+    for i in (0..ns).rev() {
+        let dl = &d[i.saturating_sub(1) * w..][..w];
+        let dr = &d[i.min(nd - 1) * w..][..w];
+        if i == 0 {
+            for ((o, &l), &r) in rows[0].iter_mut().zip(dl).zip(dr) {
+                *o = o.wrapping_sub(quarter(l, r));
+            }
+        } else {
+            let (lo, hi) = rows.split_at_mut(2 * i);
+            for (((o, &s), &l), &r) in hi[0].iter_mut().zip(&*lo[i]).zip(dl).zip(dr) {
+                *o = s.wrapping_sub(quarter(l, r));
+            }
+        }
+    }
+    for (i, di) in d.chunks_exact(w).enumerate() {
+        let (lo, hi) = rows.split_at_mut(2 * i + 1);
+        let (odd, rest) = hi.split_first_mut().expect("odd row inside the line");
+        let a = &*lo[2 * i];
+        let c = if i < m { &*rest[0] } else { &*lo[n - 2] };
+        for (((o, &dv), &a), &c) in odd.iter_mut().zip(di).zip(a).zip(c) {
+            *o = dv.wrapping_add(half(a, c));
         }
     }
 }
 
-/// Undoes [`forward_lines`].
-fn inverse_lines(data: &mut [i32], v: Lines, scratch: &mut [i32]) {
-    let (n, w) = (v.n, v.w);
-    let ns = n.div_ceil(2);
-    let nd = n / 2;
-    let x = &mut scratch[..n * w];
-    for i in 0..ns {
-        let il = i.saturating_sub(1);
-        let ir = i.min(nd - 1);
-        for l in 0..w {
-            let u = quarter(data[v.at(ns + il, l)], data[v.at(ns + ir, l)]);
-            x[2 * i * w + l] = data[v.at(i, l)].wrapping_sub(u);
+/// The rows `[0, ey)` of a z-plane of row length `nx`, cut to `[0, ex)`.
+fn plane_rows(plane: &mut [i32], nx: usize, ex: usize, ey: usize) -> Vec<&mut [i32]> {
+    plane
+        .chunks_mut(nx)
+        .take(ey)
+        .map(|r| &mut r[..ex])
+        .collect()
+}
+
+/// An x step and/or the y step after it (forward: x then y; inverse: y then x), fused: one
+/// parallel task per z-plane of the block, so each plane is read from memory and written back
+/// once for both steps. `line` (even and odd halves) and `d` are each task's scratch.
+fn plane_steps(data: &mut [i32], dims: [usize; 3], x: Option<Step>, y: Option<Step>, inv: bool) {
+    let [nx, ny, _] = dims;
+    let plane = nx * ny;
+    let ez = x.or(y).map_or(0, |s| s.extent[2]);
+    let x_rows = |p: &mut [i32], (ev, od): &mut (Vec<i32>, Vec<i32>), e: [usize; 3]| {
+        for row in p.chunks_mut(nx).take(e[1]) {
+            let row = &mut row[..e[0]];
+            if inv {
+                inverse_in_place(row, ev, od);
+            } else {
+                forward_in_place(row, ev, od);
+            }
+        }
+    };
+    let y_rows = |p: &mut [i32], d: &mut Vec<i32>, e: [usize; 3]| {
+        let mut rows = plane_rows(p, nx, e[0], e[1]);
+        if inv {
+            inverse_rows(&mut rows, d);
+        } else {
+            forward_rows(&mut rows, d);
+        }
+    };
+    data[..plane * ez].par_chunks_mut(plane).for_each_init(
+        || ((Vec::new(), Vec::new()), Vec::new()),
+        |(line, d), p| {
+            if inv {
+                if let Some(s) = y {
+                    y_rows(p, d, s.extent);
+                }
+                if let Some(s) = x {
+                    x_rows(p, line, s.extent);
+                }
+            } else {
+                if let Some(s) = x {
+                    x_rows(p, line, s.extent);
+                }
+                if let Some(s) = y {
+                    y_rows(p, d, s.extent);
+                }
+            }
+        },
+    );
+}
+
+/// A z step: the block's rows are gathered by y (each group is `ez` rows of `ex` samples, one
+/// per z-plane) and the groups run in parallel.
+fn z_step(data: &mut [i32], dims: [usize; 3], step: Step, inv: bool) {
+    let [nx, ny, _] = dims;
+    let plane = nx * ny;
+    let [ex, ey, ez] = step.extent;
+    let mut groups: Vec<Vec<&mut [i32]>> = (0..ey).map(|_| Vec::with_capacity(ez)).collect();
+    for p in data[..plane * ez].chunks_mut(plane) {
+        for (g, row) in groups.iter_mut().zip(plane_rows(p, nx, ex, ey)) {
+            g.push(row);
         }
     }
-    for i in 0..nd {
-        let r = if 2 * i + 2 < n { 2 * i + 2 } else { n - 2 };
-        for l in 0..w {
-            let p = half(x[2 * i * w + l], x[r * w + l]);
-            x[(2 * i + 1) * w + l] = data[v.at(ns + i, l)].wrapping_add(p);
+    groups.par_iter_mut().for_each_init(Vec::new, |d, rows| {
+        if inv {
+            inverse_rows(rows, d);
+        } else {
+            forward_rows(rows, d);
         }
-    }
-    for k in 0..n {
-        for l in 0..w {
-            data[v.at(k, l)] = x[k * w + l];
-        }
-    }
+    });
 }
 
 /// Applies one step (forward or inverse) to the block `step.extent` of a dense x-fastest
-/// buffer of `dims` samples. x and y steps run in parallel over z-planes (one scratch per
-/// task); z steps run over y-rows with one scratch.
+/// buffer of `dims` samples.
 fn apply_step(data: &mut [i32], dims: [usize; 3], step: Step, inverse: bool) {
-    let [nx, ny, _] = dims;
-    let [ex, ey, ez] = step.extent;
-    let kernel = if inverse {
-        inverse_lines
-    } else {
-        forward_lines
-    };
-    let plane = nx * ny;
-    if ex == 0 || ey == 0 || ez == 0 {
+    if step.extent.contains(&0) {
         return;
     }
     match step.axis {
-        0 | 1 => {
-            let v = if step.axis == 0 {
-                Lines {
-                    first: 0,
-                    stride: 1,
-                    n: ex,
-                    lane: nx,
-                    w: ey,
-                }
+        0 => plane_steps(data, dims, Some(step), None, inverse),
+        1 => plane_steps(data, dims, None, Some(step), inverse),
+        _ => z_step(data, dims, step, inverse),
+    }
+}
+
+/// Runs `steps` forward in order, or inverse in reverse order; an x step next to its y step
+/// runs fused with it ([`plane_steps`]). The result is that of the steps one by one.
+fn run_steps(data: &mut [i32], dims: [usize; 3], steps: &[Step], inverse: bool) {
+    let fusable = |x: Step, y: Step| x.axis == 0 && y.axis == 1 && !x.extent.contains(&0);
+    if inverse {
+        let mut j = steps.len();
+        while j > 0 {
+            if j >= 2 && fusable(steps[j - 2], steps[j - 1]) {
+                plane_steps(data, dims, Some(steps[j - 2]), Some(steps[j - 1]), true);
+                j -= 2;
             } else {
-                Lines {
-                    first: 0,
-                    stride: nx,
-                    n: ey,
-                    lane: 1,
-                    w: ex,
-                }
-            };
-            data[..plane * ez]
-                .par_chunks_mut(plane)
-                .for_each_init(|| vec![0i32; ex * ey], |scratch, p| kernel(p, v, scratch));
+                apply_step(data, dims, steps[j - 1], true);
+                j -= 1;
+            }
         }
-        _ => {
-            let mut scratch = vec![0i32; ex * ez];
-            for y in 0..ey {
-                let v = Lines {
-                    first: y * nx,
-                    stride: plane,
-                    n: ez,
-                    lane: 1,
-                    w: ex,
-                };
-                kernel(data, v, &mut scratch);
+    } else {
+        let mut j = 0;
+        while j < steps.len() {
+            if j + 1 < steps.len() && fusable(steps[j], steps[j + 1]) {
+                plane_steps(data, dims, Some(steps[j]), Some(steps[j + 1]), false);
+                j += 2;
+            } else {
+                apply_step(data, dims, steps[j], false);
+                j += 1;
             }
         }
     }
@@ -230,9 +380,7 @@ fn check_len(len: usize, dims: [usize; 3]) {
 /// If `coeffs.len()` is not the number of samples of `layout.dims`.
 pub fn forward(coeffs: &mut [i32], layout: &Layout) {
     check_len(coeffs.len(), layout.dims);
-    for &step in &layout.steps {
-        apply_step(coeffs, layout.dims, step, false);
-    }
+    run_steps(coeffs, layout.dims, &layout.steps, false);
 }
 
 /// The full inverse transform, in place: undoes every step of `layout`, last first.
@@ -241,9 +389,7 @@ pub fn forward(coeffs: &mut [i32], layout: &Layout) {
 /// If `coeffs.len()` is not the number of samples of `layout.dims`.
 pub fn inverse(coeffs: &mut [i32], layout: &Layout) {
     check_len(coeffs.len(), layout.dims);
-    for &step in layout.steps.iter().rev() {
-        apply_step(coeffs, layout.dims, step, true);
-    }
+    run_steps(coeffs, layout.dims, &layout.steps, true);
 }
 
 /// Inverse transform to resolution `level` (DESIGN.md: a decoder may stop after any multiple
@@ -258,10 +404,7 @@ pub fn inverse(coeffs: &mut [i32], layout: &Layout) {
 /// If `coeffs.len()` does not match `layout.dims` or `3·level > layout.len()`.
 pub fn inverse_to(coeffs: &[i32], layout: &Layout, level: usize) -> (Vec<i32>, [usize; 3]) {
     check_len(coeffs.len(), layout.dims);
-    let first = level
-        .checked_mul(3)
-        .filter(|&f| f <= layout.len())
-        .unwrap_or_else(|| panic!("level {level} is beyond the {} steps", layout.len()));
+    let first = first_step(layout, level);
     let e = layout.extent_after(first);
     let [nx, ny, _] = layout.dims;
     let mut out = Vec::with_capacity(e[0] * e[1] * e[2]);
@@ -271,10 +414,30 @@ pub fn inverse_to(coeffs: &[i32], layout: &Layout, level: usize) -> (Vec<i32>, [
             out.extend_from_slice(&coeffs[at..at + e[0]]);
         }
     }
-    for &step in layout.steps[first..].iter().rev() {
-        apply_step(&mut out, e, step, true);
-    }
+    run_steps(&mut out, e, &layout.steps[first..], true);
     (out, e)
+}
+
+/// [`inverse_to`] on a buffer the caller gives up: at level 0 the transform runs in place
+/// (no copy of the volume), at coarser levels only the coarse block is copied out.
+///
+/// # Panics
+/// As [`inverse_to`].
+pub fn inverse_into(mut coeffs: Vec<i32>, layout: &Layout, level: usize) -> (Vec<i32>, [usize; 3]) {
+    check_len(coeffs.len(), layout.dims);
+    if first_step(layout, level) == 0 {
+        inverse(&mut coeffs, layout);
+        return (coeffs, layout.dims);
+    }
+    inverse_to(&coeffs, layout, level)
+}
+
+/// The first step a decode to `level` undoes down to: `3·level`.
+fn first_step(layout: &Layout, level: usize) -> usize {
+    level
+        .checked_mul(3)
+        .filter(|&f| f <= layout.len())
+        .unwrap_or_else(|| panic!("level {level} is beyond the {} steps", layout.len()))
 }
 
 #[cfg(test)]
@@ -321,8 +484,54 @@ mod tests {
             let (back, e) = inverse_to(&c, &layout, 0);
             prop_assert_eq!(e, dims);
             prop_assert_eq!(&back, &x);
+            for level in 0..=layout.len() / 3 {
+                prop_assert_eq!(
+                    inverse_into(c.clone(), &layout, level),
+                    inverse_to(&c, &layout, level)
+                );
+            }
             inverse(&mut c, &layout);
             prop_assert_eq!(c, x);
+        }
+        /// The widening-free floors agree with the `i64` definitions on all of `i32`.
+        #[test]
+        fn floors_are_exact(a in any::<i32>(), b in any::<i32>()) {
+            prop_assert_eq!(half(a, b) as i64, (a as i64 + b as i64) >> 1);
+            prop_assert_eq!(quarter(a, b) as i64, (a as i64 + b as i64 + 2) >> 2);
+        }
+
+        /// Fused x–y plane passes give what the steps give one at a time, both ways.
+        #[test]
+        fn fused_steps_match_single_steps(
+            dims in [2usize..20, 2usize..20, 2usize..20],
+            steps in 1usize..10,
+            seed in any::<u64>(),
+        ) {
+            prop_assume!(Layout::new(dims, steps).is_ok());
+            let layout = Layout::new(dims, steps).unwrap();
+            let n = dims[0] * dims[1] * dims[2];
+            let mut rng = seed | 1;
+            let x: Vec<i32> = (0..n)
+                .map(|_| {
+                    rng ^= rng << 13;
+                    rng ^= rng >> 7;
+                    rng ^= rng << 17;
+                    rng as i32
+                })
+                .collect();
+            let mut fused = x.clone();
+            forward(&mut fused, &layout);
+            let mut single = x.clone();
+            for &step in &layout.steps {
+                apply_step(&mut single, dims, step, false);
+            }
+            prop_assert_eq!(&fused, &single);
+            inverse(&mut fused, &layout);
+            for &step in layout.steps.iter().rev() {
+                apply_step(&mut single, dims, step, true);
+            }
+            prop_assert_eq!(&fused, &single);
+            prop_assert_eq!(&fused, &x);
         }
     }
 
@@ -365,6 +574,39 @@ mod tests {
                         let line: Vec<i32> = (0..e[a]).map(|t| slow[base + t * stride]).collect();
                         let mut out = vec![0; e[a]];
                         forward_line(&line, &mut out);
+                        for t in 0..e[a] {
+                            slow[base + t * stride] = out[t];
+                        }
+                    }
+                }
+            }
+            assert_eq!(fast, slow, "{step:?}");
+        }
+    }
+
+    /// Each axis's inverse step agrees with [`inverse_line`] applied to every line of the block.
+    #[test]
+    fn inverse_steps_match_the_line_transform() {
+        let dims = [9, 7, 6];
+        let layout = Layout::new(dims, 7).unwrap();
+        let n = dims[0] * dims[1] * dims[2];
+        let x: Vec<i32> = (0..n as i32).map(|i| (i * 7919) % 1013 - 500).collect();
+        let mut fast = x.clone();
+        let mut slow = x.clone();
+        for &step in layout.steps.iter().rev() {
+            apply_step(&mut fast, dims, step, true);
+            let e = step.extent;
+            let a = step.axis;
+            let stride = [1, dims[0], dims[0] * dims[1]][a];
+            let mut others = e;
+            others[a] = 1;
+            for k in 0..others[2] {
+                for j in 0..others[1] {
+                    for i in 0..others[0] {
+                        let base = i + dims[0] * (j + dims[1] * k);
+                        let line: Vec<i32> = (0..e[a]).map(|t| slow[base + t * stride]).collect();
+                        let mut out = vec![0; e[a]];
+                        inverse_line(&line, &mut out);
                         for t in 0..e[a] {
                             slow[base + t * stride] = out[t];
                         }

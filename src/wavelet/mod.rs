@@ -6,5 +6,5 @@ pub mod lifting;
 pub mod quantize;
 
 pub use layout::{Layout, Region, Step};
-pub use lifting::{forward, inverse, inverse_to};
+pub use lifting::{forward, inverse, inverse_into, inverse_to};
 pub use quantize::{dequantize, quantize};

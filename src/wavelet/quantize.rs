@@ -20,6 +20,7 @@
 //! threshold anyway. The bound is checked by a test from the filters themselves.
 
 use crate::{Error, Result};
+use rayon::prelude::*;
 
 /// Largest magnitude of a quantised distance, `2²⁴`.
 pub const MAX_QUANT: i32 = 1 << 24;
@@ -58,7 +59,7 @@ pub fn quantize(dist: &[f32], q: f64) -> Vec<i32> {
     );
     let inv = 1.0 / q;
     let lim = MAX_QUANT as f64;
-    dist.iter()
+    dist.par_iter()
         .map(|&d| {
             let v = (d as f64 * inv).round().clamp(-lim, lim);
             // NaN stays NaN through clamp; `as` maps it to 0.
@@ -76,7 +77,7 @@ pub fn quantize(dist: &[f32], q: f64) -> Vec<i32> {
 
 /// The distances `c · q` of quantised values.
 pub fn dequantize(c: &[i32], q: f64) -> Vec<f32> {
-    c.iter().map(|&v| (v as f64 * q) as f32).collect()
+    c.par_iter().map(|&v| (v as f64 * q) as f32).collect()
 }
 
 #[cfg(test)]
