@@ -136,3 +136,41 @@ fn overlapping_components_are_rarely_wrong() {
         e.samples
     );
 }
+
+/// The sweeps split the planes into two halves run on two threads (IV.A reordered): the
+/// volume must be the same bits on one thread, and on grids of one, two and three planes.
+#[test]
+fn transform_does_not_depend_on_the_thread_count() {
+    let mesh = data("bunny_npm.ply");
+    let (lo, hi) = mesh.bounds().unwrap();
+    let run = |threads: usize, grid: &Grid| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| mesh_distance(&mesh, grid, &DistanceOptions::default()).unwrap())
+            .0
+    };
+    let grid = Grid::around(lo, hi, Sizing::Resolution(40)).unwrap();
+    let one = run(1, &grid);
+    let three = run(3, &grid);
+    assert!(one
+        .data
+        .iter()
+        .zip(&three.data)
+        .all(|(a, b)| a.to_bits() == b.to_bits()));
+    for nz in 1..=3 {
+        let mut thin = grid;
+        thin.dims[2] = nz;
+        thin.origin[2] = 0.5 * (lo[2] + hi[2]);
+        let a = run(1, &thin);
+        let b = run(2, &thin);
+        assert!(a
+            .data
+            .iter()
+            .zip(&b.data)
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
+        // The plane through the middle of the bunny has samples inside it.
+        assert!(a.data.iter().any(|&d| d < 0.0), "{nz} planes");
+    }
+}

@@ -67,6 +67,33 @@ impl<'a> Rows<'a> {
         }
     }
 
+    /// The samples before `mid` and those from `mid` on, both mutably.
+    fn split_mut(self, mid: usize) -> (Rows<'a>, Rows<'a>) {
+        let (xa, xb) = self.x.split_at_mut(mid);
+        let (ya, yb) = self.y.split_at_mut(mid);
+        let (za, zb) = self.z.split_at_mut(mid);
+        let (da, db) = self.d2.split_at_mut(mid);
+        let (fa, fb) = self.feature.split_at_mut(mid);
+        let (sa, sb) = self.sign.split_at_mut(mid);
+        let a = Rows {
+            x: xa,
+            y: ya,
+            z: za,
+            d2: da,
+            feature: fa,
+            sign: sa,
+        };
+        let b = Rows {
+            x: xb,
+            y: yb,
+            z: zb,
+            d2: db,
+            feature: fb,
+            sign: sb,
+        };
+        (a, b)
+    }
+
     /// The samples before `mid` read-only and those from `mid` on mutably.
     fn split(self, mid: usize) -> (RowsRef<'a>, Rows<'a>) {
         let (xa, xb) = self.x.split_at_mut(mid);
@@ -278,7 +305,8 @@ fn sweep_plane(p: &mut Rows, ax: &Axes, nx: usize, ny: usize, k: usize) -> u64 {
 }
 
 /// The z step into rows `j0..` of plane `k` (`cur`) from the adjacent plane `src`: each sample
-/// tries its nine neighbours there, row by row.
+/// tries the five neighbours there that share a face or an edge with its own neighbour (the
+/// four corner ones reach it through the in-plane sweep that follows), row by row.
 fn step_z(
     cur: &mut Rows,
     src: RowsRef,
@@ -295,8 +323,108 @@ fn step_z(
         let j = j0 + r;
         let mut dst = cur.sub(r * nx..(r + 1) * nx);
         for jj in j.saturating_sub(1)..=(j + 1).min(ny - 1) {
-            u += offer_three(&mut dst, src.sub(jj * nx..(jj + 1) * nx), &ax.x, ax.y[j], z);
+            let from = src.sub(jj * nx..(jj + 1) * nx);
+            u += if jj == j {
+                offer_three(&mut dst, from, &ax.x, ax.y[j], z)
+            } else {
+                offer_row(&mut dst, from, &ax.x, ax.y[j], z)
+            };
         }
+    }
+    u
+}
+
+/// A copy of one plane, the source of a z step whose plane is being rewritten meanwhile.
+struct PlaneCopy {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+    feature: Vec<u32>,
+    sign: Vec<i8>,
+}
+
+impl PlaneCopy {
+    fn of(rows: &mut Rows, r: std::ops::Range<usize>) -> PlaneCopy {
+        PlaneCopy {
+            x: rows.x[r.clone()].to_vec(),
+            y: rows.y[r.clone()].to_vec(),
+            z: rows.z[r.clone()].to_vec(),
+            feature: rows.feature[r.clone()].to_vec(),
+            sign: rows.sign[r].to_vec(),
+        }
+    }
+
+    fn as_ref(&self) -> RowsRef<'_> {
+        RowsRef {
+            x: &self.x,
+            y: &self.y,
+            z: &self.z,
+            feature: &self.feature,
+            sign: &self.sign,
+        }
+    }
+}
+
+/// The z step into plane `k` (`cur`) from an adjacent plane `src`, rows in parallel.
+fn step_plane(cur: Rows, src: RowsRef, ax: &Axes, nx: usize, ny: usize, k: usize) -> u64 {
+    let rows_per_task = ny.div_ceil(4).max(1);
+    let chunk = nx * rows_per_task;
+    (
+        cur.x.par_chunks_mut(chunk),
+        cur.y.par_chunks_mut(chunk),
+        cur.z.par_chunks_mut(chunk),
+        cur.d2.par_chunks_mut(chunk),
+        cur.feature.par_chunks_mut(chunk),
+        cur.sign.par_chunks_mut(chunk),
+    )
+        .into_par_iter()
+        .enumerate()
+        .map(|(c, (x, y, z, d2, feature, sign))| {
+            let mut p = Rows {
+                x,
+                y,
+                z,
+                d2,
+                feature,
+                sign,
+            };
+            step_z(&mut p, src, ax, nx, ny, c * rows_per_task, k)
+        })
+        .sum()
+}
+
+/// One pass over the planes of `rows` (grid planes `k0..`) in increasing z (`up`) or in
+/// decreasing z: each plane first takes from the plane before it (the first one from
+/// `before`, when given), then is swept within itself. Returns the updates.
+#[allow(clippy::too_many_arguments)]
+fn pass(
+    rows: &mut Rows,
+    k0: usize,
+    up: bool,
+    before: Option<RowsRef>,
+    ax: &Axes,
+    nx: usize,
+    ny: usize,
+) -> u64 {
+    let plane = nx * ny;
+    let count = rows.len() / plane;
+    let mut u = 0;
+    for n in 0..count {
+        let l = if up { n } else { count - 1 - n };
+        if n > 0 {
+            let lo = if up { l - 1 } else { l };
+            let two = rows.sub(lo * plane..(lo + 2) * plane);
+            let (src, cur) = if up {
+                two.split(plane)
+            } else {
+                two.split_high(plane)
+            };
+            u += step_plane(cur, src, ax, nx, ny, k0 + l);
+        } else if let Some(b) = before {
+            u += step_plane(rows.sub(l * plane..(l + 1) * plane), b, ax, nx, ny, k0 + l);
+        }
+        let mut p = rows.sub(l * plane..(l + 1) * plane);
+        u += sweep_plane(&mut p, ax, nx, ny, k0 + l);
     }
     u
 }
@@ -304,11 +432,11 @@ fn step_z(
 /// Propagates closest points from the zero set already in `field` to every sample (paper
 /// IV.A), by raster sweeps instead of the paper's FIFO queue: a sample takes a neighbour's
 /// closest point when it is nearer, and with it the neighbour's sign when that has one
-/// (ambiguous samples carry none). Two passes, planes in increasing z then in decreasing z;
-/// in each, a plane first tries the nine neighbours of every sample in the plane before it
-/// (rows in parallel), then is swept within itself ([`sweep_plane`]). Every neighbour
-/// direction is visited in a cache-friendly order; the result does not depend on the thread
-/// count. Returns the number of closest-point updates.
+/// (ambiguous samples carry none). Every plane gets a pass in increasing z and one in
+/// decreasing z ([`pass`]): the lower half of the planes is passed upward while the upper
+/// half is passed downward, then each half the other way, starting from a copy of the
+/// neighbouring half's boundary plane. The two halves run on two threads; the result does
+/// not depend on the thread count. Returns the number of closest-point updates.
 pub fn propagate(field: &mut Field) -> u64 {
     let grid = field.grid;
     let [nx, ny, nz] = grid.dims;
@@ -336,7 +464,7 @@ pub fn propagate(field: &mut Field) -> u64 {
             .collect()
     };
     let (mut x, mut y, mut z) = (axis(0), axis(1), axis(2));
-    let mut all = Rows {
+    let all = Rows {
         x: &mut x,
         y: &mut y,
         z: &mut z,
@@ -345,47 +473,23 @@ pub fn propagate(field: &mut Field) -> u64 {
         sign: &mut field.sign,
     };
     let plane = nx * ny;
-    let rows_per_task = ny.div_ceil(8).max(1);
-    let mut updates = 0u64;
-    for down in [false, true] {
-        for n in 0..nz {
-            let k = if down { nz - 1 - n } else { n };
-            if n > 0 {
-                let lo = if down { k } else { k - 1 };
-                let two = all.sub(lo * plane..(lo + 2) * plane);
-                let (src, cur) = if down {
-                    two.split_high(plane)
-                } else {
-                    two.split(plane)
-                };
-                let chunk = nx * rows_per_task;
-                updates += (
-                    cur.x.par_chunks_mut(chunk),
-                    cur.y.par_chunks_mut(chunk),
-                    cur.z.par_chunks_mut(chunk),
-                    cur.d2.par_chunks_mut(chunk),
-                    cur.feature.par_chunks_mut(chunk),
-                    cur.sign.par_chunks_mut(chunk),
-                )
-                    .into_par_iter()
-                    .enumerate()
-                    .map(|(c, (x, y, z, d2, feature, sign))| {
-                        let mut p = Rows {
-                            x,
-                            y,
-                            z,
-                            d2,
-                            feature,
-                            sign,
-                        };
-                        step_z(&mut p, src, &ax, nx, ny, c * rows_per_task, k)
-                    })
-                    .sum::<u64>();
-            }
-            let mut p = all.sub(k * plane..(k + 1) * plane);
-            updates += sweep_plane(&mut p, &ax, nx, ny, k);
-        }
-    }
+    let m = nz / 2;
+    let (mut lo, mut hi) = all.split_mut(m * plane);
+    let updates = if m == 0 {
+        pass(&mut hi, 0, true, None, &ax, nx, ny)
+    } else {
+        let (a, b) = rayon::join(
+            || pass(&mut lo, 0, true, None, &ax, nx, ny),
+            || pass(&mut hi, m, false, None, &ax, nx, ny),
+        );
+        let top_of_lo = PlaneCopy::of(&mut lo, (m - 1) * plane..m * plane);
+        let bottom_of_hi = PlaneCopy::of(&mut hi, 0..plane);
+        let (c, d) = rayon::join(
+            || pass(&mut hi, m, true, Some(top_of_lo.as_ref()), &ax, nx, ny),
+            || pass(&mut lo, 0, false, Some(bottom_of_hi.as_ref()), &ax, nx, ny),
+        );
+        a + b + c + d
+    };
     // Back into the field; a sample never reached (no zero set) keeps the origin as its
     // placeholder closest point. An ambiguous sample stays so only if no sign reached it.
     field.cp.par_iter_mut().enumerate().for_each(|(s, c)| {
