@@ -96,55 +96,27 @@ impl<'a> Rows<'a> {
 
     /// The samples before `mid` read-only and those from `mid` on mutably.
     fn split(self, mid: usize) -> (RowsRef<'a>, Rows<'a>) {
-        let (xa, xb) = self.x.split_at_mut(mid);
-        let (ya, yb) = self.y.split_at_mut(mid);
-        let (za, zb) = self.z.split_at_mut(mid);
-        let (_, db) = self.d2.split_at_mut(mid);
-        let (fa, fb) = self.feature.split_at_mut(mid);
-        let (sa, sb) = self.sign.split_at_mut(mid);
-        let a = RowsRef {
-            x: xa,
-            y: ya,
-            z: za,
-            feature: fa,
-            sign: sa,
-        };
-        let b = Rows {
-            x: xb,
-            y: yb,
-            z: zb,
-            d2: db,
-            feature: fb,
-            sign: sb,
-        };
-        (a, b)
+        let (a, b) = self.split_mut(mid);
+        (a.into_ref(), b)
     }
 
     /// The samples from `mid` on read-only and those before `mid` mutably.
     fn split_high(self, mid: usize) -> (RowsRef<'a>, Rows<'a>) {
-        let (xa, xb) = self.x.split_at_mut(mid);
-        let (ya, yb) = self.y.split_at_mut(mid);
-        let (za, zb) = self.z.split_at_mut(mid);
-        let (da, _) = self.d2.split_at_mut(mid);
-        let (fa, fb) = self.feature.split_at_mut(mid);
-        let (sa, sb) = self.sign.split_at_mut(mid);
-        let b = RowsRef {
-            x: xb,
-            y: yb,
-            z: zb,
-            feature: fb,
-            sign: sb,
-        };
-        let a = Rows {
-            x: xa,
-            y: ya,
-            z: za,
-            d2: da,
-            feature: fa,
-            sign: sa,
-        };
-        (b, a)
+        let (a, b) = self.split_mut(mid);
+        (b.into_ref(), a)
     }
+
+    /// The same samples, read-only.
+    fn into_ref(self) -> RowsRef<'a> {
+        RowsRef {
+            x: self.x,
+            y: self.y,
+            z: self.z,
+            feature: self.feature,
+            sign: self.sign,
+        }
+    }
+
     /// Sample `t` at `q` tries the closest point of sample `s` of the same run.
     #[inline(always)]
     fn pull(&mut self, t: usize, q: [f32; 3], s: usize) -> u64 {
