@@ -393,9 +393,14 @@ class Payload:
                             self.parent[c] = i
                 self.children[i] = tuple(ch)
         self.L = L
-        # distance prediction (13.7): centre sample and squared support radius per subband
-        self.centre = np.full(n, -1, dtype=np.int64)
+        # distance prediction (13.6a): the 8 samples of V around each subband coefficient's
+        # centre (V = the block after 3*lv steps; lv = 1 when S >= 3, else 0) and the squared
+        # support radius per subband
+        lv = 1 if S >= 3 else 0
+        self.pred_level = lv
+        ev = head["extents"][3] if S > 3 else regions[-1][2] if S == 3 else head["dims"]
         self.rad2 = []
+        sub_i, taps = [], []
         for j in range(S):
             a = j % 3
             nb = [sum(1 for k in range(j) if k % 3 == b) for b in range(3)]
@@ -404,7 +409,12 @@ class Payload:
             for i in self.region_index[j]:
                 p = self.local[i]
                 c = [((2 * p[b] + 1) if b == a else p[b]) << nb[b] for b in range(3)]
-                self.centre[i] = lin(c[0], c[1], c[2])
+                ax = [(c[b] >> lv, min((c[b] + lv) >> lv, ev[b] - 1)) for b in range(3)]
+                sub_i.append(i)
+                taps.append([x + ev[0] * (y + ev[1] * z)
+                             for z in ax[2] for y in ax[1] for x in ax[0]])
+        self.pred_index = np.array(sub_i, dtype=np.int64)
+        self.pred_taps = np.array(taps, dtype=np.int64).reshape(-1, 8)
         self.far = [0] * n
         # state (13.3)
         self.sig = [0] * n
@@ -509,16 +519,15 @@ class Payload:
             self.ksign[par] += -1 if s else 1
 
     def predict(self, head, scale):
-        """Section 13.7: the prediction class P of every coefficient before a sorting pass."""
+        """Section 13.6a: the prediction class P of every coefficient before a sorting pass."""
         if scale == 0:
             return
-        v = inverse(self.coefficients(head["dims"]), head, wrap=True)
-        sub = self.centre >= 0
-        a = np.abs(v[self.centre[sub]])
-        r = np.array(self.rad2, dtype=np.int64)[np.array(self.band)[sub]] * scale * scale
-        a2 = a * a
+        v = inverse(self.coefficients(head["dims"]), head, level=self.pred_level, wrap=True)
+        a = np.abs(v[self.pred_taps].sum(axis=1))  # 8 V(centre)
+        r = np.array(self.rad2, dtype=object)[np.array(self.band)[self.pred_index]] * (64 * scale * scale)
+        a2 = a.astype(object) ** 2
         far = np.zeros(self.n, dtype=np.int64)
-        far[sub] = np.where(a2 <= r, 0, np.where(a2 > 4 * r, 2, 1))
+        far[self.pred_index] = [0 if x <= y else 2 if x > 4 * y else 1 for x, y in zip(a2, r)]
         self.far = far.tolist()
 
     # -- passes (13.4)

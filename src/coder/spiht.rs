@@ -33,6 +33,7 @@ use crate::coder::Decoded;
 use crate::threshold;
 use crate::wavelet::{lifting, Layout};
 use crate::{Error, Result};
+use rayon::prelude::*;
 
 const NONE: u32 = u32::MAX;
 
@@ -125,9 +126,8 @@ pub(crate) struct Tree {
     nbr: Vec<u8>,
     /// The layout (for the inverse transform of the distance prediction).
     layout: Layout,
-    /// Index of the full-resolution sample at the centre of each subband coefficient's basis
-    /// function (`threshold::centre`); `NONE` in the low-pass block.
-    centre: Vec<u32>,
+    /// Per subband: the steps before it on each axis (`Layout::steps_before`) and its axis.
+    shift: Vec<([usize; 3], usize)>,
     /// Per subband: the squared radius of its support's bounding sphere, in samples².
     rad2: Vec<u64>,
 }
@@ -173,7 +173,9 @@ impl Tree {
             parent: vec![NONE; n],
             nbr: vec![0; n],
             layout: layout.clone(),
-            centre: vec![NONE; n],
+            shift: (0..nb)
+                .map(|j| (layout.steps_before(j), layout.steps[j].axis))
+                .collect(),
             rad2: (0..nb)
                 .map(|j| {
                     threshold::support_half_widths(layout, j)
@@ -203,8 +205,6 @@ impl Tree {
             };
             tree.for_each(b, |t, i, p| {
                 t.band[i] = j as u8;
-                let c = threshold::centre(layout, j, p);
-                t.centre[i] = (c[0] + dims[0] * (c[1] + dims[1] * c[2])) as u32;
                 if let Some(u) = up {
                     let q = [0, 1, 2].map(|a| (p[a] / 2).min(u.size[a] - 1));
                     t.parent[i] = t.index(u.start, q) as u32;
@@ -308,13 +308,22 @@ struct State {
     kid_sign: Vec<i8>,
     /// 1 once the coefficient's type-A set was found significant.
     split: Vec<u8>,
-    /// Distance prediction class of each subband coefficient for the current plane
-    /// ([`State::predict`]): 0 near the surface, 1 undecided, 2 far.
-    far: Vec<u8>,
-    /// Quantisation steps per cell (0: no prediction, every class 0).
-    scale: u32,
+    /// The distance prediction of the current plane ([`State::predict`]).
+    pred: Prediction,
     ctx: Vec<Context>,
     w: Vec<u8>,
+}
+
+/// `V` of spec/SDV.md §13.6a for the current plane.
+struct Prediction {
+    /// Quantisation steps per cell (0: no prediction, every class 0).
+    scale: u32,
+    /// The reconstruction of the low-pass block after `3·level` steps, x-fastest.
+    grid: Vec<i32>,
+    /// Its extent.
+    ext: [usize; 3],
+    /// 1 when the layout has three steps or more, else 0 (`V` at full resolution).
+    level: usize,
 }
 
 /// What the face neighbours of a coefficient say.
@@ -331,8 +340,12 @@ struct Near {
 impl State {
     fn new(n: usize, weights: &[u8], scale: u32) -> State {
         State {
-            far: vec![0; n],
-            scale,
+            pred: Prediction {
+                scale,
+                grid: Vec::new(),
+                ext: [0; 3],
+                level: 0,
+            },
             known: vec![0; n],
             sig: vec![0; n],
             kids: vec![0; n],
@@ -363,34 +376,77 @@ impl State {
         v.clamp(i32::MIN as i64, i32::MAX as i64) as i32
     }
 
-    /// Decoder-side inference (spec/SDV.md §13.6): the distance volume both sides can
+    /// Decoder-side inference (spec/SDV.md §13.6a): the distance volume both sides can
     /// reconstruct before this plane predicts which coefficients the thresholding zeroed
-    /// (paper V.B: `|d(centre)| > r·h`). Class 0 when the predicted `|d(centre)| ≤ r·h`
-    /// (the threshold would keep it), 2 when it exceeds `2·r·h`, else 1.
+    /// (paper V.B: `|d(centre)| > r·h`). Reconstructs `V`, the low-pass block after the first
+    /// three steps, once per plane; [`State::far`] classes a coefficient from it on demand.
     fn predict(&mut self, t: &Tree, mag: &[u32]) {
-        if self.scale == 0 {
+        if self.pred.scale == 0 {
             return;
         }
-        let mut rec: Vec<i32> = (0..t.len()).map(|i| self.value(t, i, mag[i])).collect();
-        if rec.iter().all(|&v| v == 0) {
-            return;
-        }
-        lifting::inverse(&mut rec, &t.layout);
-        let s2 = (self.scale as u128) * (self.scale as u128);
-        for i in 0..t.len() {
-            let c = t.centre[i];
-            if c == NONE {
-                continue;
+        let level = (t.layout.len() >= 3) as usize;
+        let e = t.layout.extent_after(3 * level);
+        let mut grid = std::mem::take(&mut self.pred.grid);
+        grid.resize(e[0] * e[1] * e[2], 0);
+        let plane = e[0] * e[1];
+        grid.par_chunks_mut(plane).enumerate().for_each(|(z, out)| {
+            for (y, row) in out.chunks_exact_mut(e[0]).enumerate() {
+                let at = t.dims[0] * (y + t.dims[1] * z);
+                for (x, v) in row.iter_mut().enumerate() {
+                    *v = self.value(t, at + x, mag[at + x]);
+                }
             }
-            let a = rec[c as usize].unsigned_abs() as u128;
-            let r = t.rad2[t.band[i] as usize] as u128 * s2;
-            self.far[i] = if a * a <= r {
-                0
-            } else if a * a > 4 * r {
-                2
-            } else {
-                1
-            };
+        });
+        lifting::inverse_block(&mut grid, &t.layout, level);
+        self.pred = Prediction {
+            scale: self.pred.scale,
+            grid,
+            ext: e,
+            level,
+        };
+    }
+
+    /// The prediction class `P(i)` of spec/SDV.md §13.6a: 0 when the predicted distance at
+    /// the centre of `i`'s basis function is at most its support radius (the threshold would
+    /// keep it), 2 beyond twice the radius, else 1; 0 in the low-pass block.
+    #[inline]
+    fn far(&self, t: &Tree, i: usize) -> usize {
+        let j = t.band[i] as usize;
+        let p = &self.pred;
+        if p.scale == 0 || j == t.nb {
+            return 0;
+        }
+        let g = [
+            i % t.dims[0],
+            (i / t.dims[0]) % t.dims[1],
+            i / (t.dims[0] * t.dims[1]),
+        ];
+        let (n, a) = t.shift[j];
+        let start = t.bands[j].start;
+        // Per axis: the two samples of V on either side of the centre (the same one twice
+        // where the centre is a sample of V).
+        let taps = |b: usize| -> [usize; 2] {
+            let q = g[b] - start[b];
+            let c = if b == a { 2 * q + 1 } else { q } << n[b];
+            [c >> p.level, ((c + p.level) >> p.level).min(p.ext[b] - 1)]
+        };
+        let (tx, ty, tz) = (taps(0), taps(1), taps(2));
+        let mut sum = 0i64;
+        for z in tz {
+            for y in ty {
+                let row = p.ext[0] * (y + p.ext[1] * z);
+                sum += p.grid[row + tx[0]] as i64 + p.grid[row + tx[1]] as i64;
+            }
+        }
+        // |V(centre)| ≤ r·s  ⇔  sum² ≤ 64·r²·s², sum being 8·V(centre).
+        let a2 = (sum.unsigned_abs() as u128).pow(2);
+        let r = 64 * t.rad2[j] as u128 * (p.scale as u128).pow(2);
+        if a2 <= r {
+            0
+        } else if a2 > 4 * r {
+            2
+        } else {
+            1
         }
     }
 
@@ -486,14 +542,14 @@ impl State {
         };
         let k = (self.kids[i] as usize).min(2);
         let q = Self::score6(self.near(t, i, plane).score);
-        LIP + (((class * 4 + ps) * 3 + k) * 6 + q) * 3 + self.far[i] as usize
+        LIP + (((class * 4 + ps) * 3 + k) * 6 + q) * 3 + self.far(t, i)
     }
 
     #[inline]
     fn offspring_ctx(&self, t: &Tree, c: usize, root_age: usize, sigs: usize, plane: u8) -> usize {
         let fine = (t.band[c] >= 3) as usize;
         let q = Self::score6(self.near(t, c, plane).score);
-        OFFSPRING + (((fine * 4 + root_age) * 4 + sigs) * 6 + q) * 3 + self.far[c] as usize
+        OFFSPRING + (((fine * 4 + root_age) * 4 + sigs) * 6 + q) * 3 + self.far(t, c)
     }
 
     /// Face neighbours of `i` in its band whose set of kind `bit` (1 type A, 2 type B) was
@@ -528,14 +584,14 @@ impl State {
             let ns = self.near_split(t, i, 2);
             SET_B
                 + ((((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k) * 5 + ns.min(4)) * 3
-                + self.far[i] as usize
+                + self.far(t, i)
         } else {
             let p = t.parent[i];
             let pp = (p != NONE && self.sig[p as usize] != 0) as usize;
             let ns = self.near_split(t, i, 1);
             SET_A
                 + ((((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp) * 5 + ns.min(4)) * 3
-                + self.far[i] as usize
+                + self.far(t, i)
         }
     }
 

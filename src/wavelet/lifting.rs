@@ -414,8 +414,22 @@ pub fn inverse_to(coeffs: &[i32], layout: &Layout, level: usize) -> (Vec<i32>, [
             out.extend_from_slice(&coeffs[at..at + e[0]]);
         }
     }
-    run_steps(&mut out, e, &layout.steps[first..], true);
+    inverse_block(&mut out, layout, level);
     (out, e)
+}
+
+/// Undoes the steps from the last down to step `3·level` on `block`, the low-pass block after
+/// `3·level` steps as a dense x-fastest volume of extent `layout.extent_after(3·level)`
+/// (what [`inverse_to`] copies out); returns that extent.
+///
+/// # Panics
+/// If `block.len()` does not match that extent or `3·level > layout.len()`.
+pub fn inverse_block(block: &mut [i32], layout: &Layout, level: usize) -> [usize; 3] {
+    let first = first_step(layout, level);
+    let e = layout.extent_after(first);
+    check_len(block.len(), e);
+    run_steps(block, e, &layout.steps[first..], true);
+    e
 }
 
 /// [`inverse_to`] on a buffer the caller gives up: at level 0 the transform runs in place
