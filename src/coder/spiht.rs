@@ -185,33 +185,55 @@ impl Tree {
                 })
                 .collect(),
         };
-        let low = tree.low;
-        for b in tree.bands.clone().into_iter().chain(std::iter::once(low)) {
-            tree.for_each(b, |t, i, p| {
-                let mut m = 0u8;
-                for (a, (&q, &n)) in p.iter().zip(&b.size).enumerate() {
-                    m |= ((q > 0) as u8) << (2 * a);
-                    m |= ((q + 1 < n) as u8) << (2 * a + 1);
-                }
-                t.nbr[i] = m;
-            });
-        }
-        for j in 0..nb {
-            let b = tree.bands[j];
-            let up = if j + 3 < nb {
-                Some(tree.bands[j + 3])
-            } else {
-                None
-            };
-            tree.for_each(b, |t, i, p| {
-                t.band[i] = j as u8;
-                if let Some(u) = up {
-                    let q = [0, 1, 2].map(|a| (p[a] / 2).min(u.size[a] - 1));
-                    t.parent[i] = t.index(u.start, q) as u32;
-                }
-            });
-        }
+        tree.fill_rows();
         Ok(tree)
+    }
+
+    /// Band, parent and in-band face neighbours of every coefficient, row segment by row
+    /// segment, the planes in parallel.
+    fn fill_rows(&mut self) {
+        let [dx, dy, _] = self.dims;
+        let nb = self.nb;
+        // Every band with its index and, for subbands j < nb − 3, the parent band.
+        let mut all: Vec<(u8, Band, Option<Band>)> = (0..nb)
+            .map(|j| (j as u8, self.bands[j], self.bands.get(j + 3).copied()))
+            .collect();
+        all.push((nb as u8, self.low, None));
+        let plane = dx * dy;
+        self.band
+            .par_chunks_mut(plane)
+            .zip(self.parent.par_chunks_mut(plane))
+            .zip(self.nbr.par_chunks_mut(plane))
+            .enumerate()
+            .for_each(|(z, ((band, parent), nbr))| {
+                for &(j, b, up) in &all {
+                    let Some(pz) = z.checked_sub(b.start[2]).filter(|&p| p < b.size[2]) else {
+                        continue;
+                    };
+                    let [sx, sy, sz] = b.size;
+                    for py in 0..sy {
+                        let at = b.start[0] + dx * (b.start[1] + py);
+                        let row = at..at + sx;
+                        band[row.clone()].fill(j);
+                        let yz = ((py > 0) as u8) << 2
+                            | ((py + 1 < sy) as u8) << 3
+                            | ((pz > 0) as u8) << 4
+                            | ((pz + 1 < sz) as u8) << 5;
+                        let m = &mut nbr[row.clone()];
+                        m.fill(yz | 3);
+                        m[0] &= !1;
+                        m[sx - 1] &= !2;
+                        if let Some(u) = up {
+                            let q = [(py / 2).min(u.size[1] - 1), (pz / 2).min(u.size[2] - 1)];
+                            let base =
+                                u.start[0] + dx * (u.start[1] + q[0] + dy * (u.start[2] + q[1]));
+                            for (px, v) in parent[row.clone()].iter_mut().enumerate() {
+                                *v = (base + (px / 2).min(u.size[0] - 1)) as u32;
+                            }
+                        }
+                    }
+                }
+            });
     }
 
     pub(crate) fn len(&self) -> usize {
@@ -222,18 +244,6 @@ impl Tree {
     fn index(&self, start: [usize; 3], p: [usize; 3]) -> usize {
         let (x, y, z) = (start[0] + p[0], start[1] + p[1], start[2] + p[2]);
         x + self.dims[0] * (y + self.dims[1] * z)
-    }
-
-    /// Visit every coefficient of `b`, x-fastest, with its global index and local position.
-    fn for_each(&mut self, b: Band, mut f: impl FnMut(&mut Tree, usize, [usize; 3])) {
-        for z in 0..b.size[2] {
-            for y in 0..b.size[1] {
-                for x in 0..b.size[0] {
-                    let i = self.index(b.start, [x, y, z]);
-                    f(self, i, [x, y, z]);
-                }
-            }
-        }
     }
 
     fn indices(&self, b: Band, out: &mut Vec<u32>) {
@@ -380,23 +390,27 @@ impl State {
     /// reconstruct before this plane predicts which coefficients the thresholding zeroed
     /// (paper V.B: `|d(centre)| > r·h`). Reconstructs `V`, the low-pass block after the first
     /// three steps, once per plane; [`State::far`] classes a coefficient from it on demand.
-    fn predict(&mut self, t: &Tree, mag: &[u32]) {
+    fn predict(&mut self, t: &Tree, mag: &[u32], lsp: &[u32]) {
         if self.pred.scale == 0 {
             return;
         }
         let level = (t.layout.len() >= 3) as usize;
         let e = t.layout.extent_after(3 * level);
         let mut grid = std::mem::take(&mut self.pred.grid);
+        grid.clear();
         grid.resize(e[0] * e[1] * e[2], 0);
-        let plane = e[0] * e[1];
-        grid.par_chunks_mut(plane).enumerate().for_each(|(z, out)| {
-            for (y, row) in out.chunks_exact_mut(e[0]).enumerate() {
-                let at = t.dims[0] * (y + t.dims[1] * z);
-                for (x, v) in row.iter_mut().enumerate() {
-                    *v = self.value(t, at + x, mag[at + x]);
-                }
+        // Only significant coefficients (the LSP) reconstruct to non-zero values.
+        for &i in lsp {
+            let i = i as usize;
+            let (x, y, z) = (
+                i % t.dims[0],
+                (i / t.dims[0]) % t.dims[1],
+                i / (t.dims[0] * t.dims[1]),
+            );
+            if x < e[0] && y < e[1] && z < e[2] {
+                grid[x + e[0] * (y + e[1] * z)] = self.value(t, i, mag[i]);
             }
-        });
+        }
         lifting::inverse_block(&mut grid, &t.layout, level);
         self.pred = Prediction {
             scale: self.pred.scale,
@@ -725,7 +739,7 @@ pub(crate) fn encode<S: Sink>(
     for plane in (0..=top).rev() {
         let nn = plane as u32;
         let old = l.lsp.len();
-        st.predict(t, &mag);
+        st.predict(t, &mag, &l.lsp);
         // Sorting pass: LIP.
         let mut keep = 0;
         for r in 0..l.lip.len() {
@@ -956,8 +970,10 @@ impl<S: Source> Dec<'_, S> {
 
     /// Midpoint reconstruction of what is known (exact when every plane is known).
     fn reconstruct(&self) -> Vec<i32> {
-        (0..self.t.len())
-            .map(|i| self.st.value(self.t, i, self.mag[i]))
+        let (st, t, mag) = (&self.st, self.t, &self.mag);
+        (0..t.len())
+            .into_par_iter()
+            .map(|i| st.value(t, i, mag[i]))
             .collect()
     }
 }
@@ -984,7 +1000,7 @@ pub(crate) fn decode<S: Source>(
     'planes: for plane in (0..=top).rev() {
         let old = d.l.lsp.len();
         if done < max_passes {
-            d.st.predict(t, &d.mag);
+            d.st.predict(t, &d.mag, &d.l.lsp);
         }
         for kind in [PassKind::Sorting, PassKind::Refinement] {
             if done >= max_passes {
