@@ -204,28 +204,8 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
         payload: full.payload,
         meta: Some(format!("libsdv {}", env!("CARGO_PKG_VERSION"))),
     };
-    // Everything but the payload: the budget left for it.
-    let overhead = format::write(&SdvFile {
-        payload: Vec::new(),
-        ..file.clone()
-    })
-    .len();
     if let Some(max) = opts.max_bytes {
-        if max < overhead {
-            return Err(Error::invalid(format!(
-                "size {max} bytes is smaller than the {overhead} bytes of headers this file needs"
-            )));
-        }
-        let budget = max - overhead;
-        if file.payload.len() > budget {
-            file.payload.truncate(budget);
-            let keep = file
-                .passes
-                .iter()
-                .take_while(|p| p.end as usize <= budget)
-                .count();
-            file.passes.truncate(keep);
-        }
+        fit_to_size(&mut file, max)?;
     }
     file.validate()?;
     let bytes = format::write(&file);
@@ -243,6 +223,42 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
         time_coding: t1.elapsed(),
     };
     Ok((bytes, report))
+}
+
+/// Cuts `file` to at most `max` bytes: the longest payload prefix that fits beside the
+/// headers it needs, the pass index listing only the passes that prefix completes (so a shorter
+/// index leaves more room for payload).
+fn fit_to_size(file: &mut SdvFile, max: usize) -> Result<()> {
+    // Headers with the first `k` passes listed and no payload.
+    let overhead = |k: usize| {
+        format::write(&SdvFile {
+            payload: Vec::new(),
+            passes: file.passes[..k].to_vec(),
+            ..file.clone()
+        })
+        .len()
+    };
+    let len = file.payload.len();
+    let ends: Vec<usize> = file.passes.iter().map(|p| p.end as usize).collect();
+    // The payload length L lists the passes with end ≤ L; file size L + overhead grows with L,
+    // so the longest L that fits has the most passes that fit.
+    for k in (0..=ends.len()).rev() {
+        let lo = if k == 0 { 0 } else { ends[k - 1] };
+        let hi = ends.get(k).map_or(len, |&e| e.saturating_sub(1).min(len));
+        let Some(cap) = max.checked_sub(overhead(k)) else {
+            continue;
+        };
+        let cut = hi.min(cap);
+        if cut >= lo {
+            file.payload.truncate(cut);
+            file.passes.truncate(k);
+            return Ok(());
+        }
+    }
+    Err(Error::invalid(format!(
+        "size {max} bytes is smaller than the {} bytes of headers this file needs",
+        overhead(0)
+    )))
 }
 
 /// The coefficients the coder receives: distances quantised by `q`, lifted by every step of

@@ -97,8 +97,10 @@ fn size_limit_is_respected_and_prefix_of_full() {
     let mut o = options(64);
     o.max_bytes = Some(3000);
     let (cut, report) = encode_mesh(&mesh, &o).unwrap();
-    assert!(cut.len() <= 3000, "{}", cut.len());
-    assert!(cut.len() > 2900, "{}", cut.len());
+    // Exactly the size asked for: the pass index lists only the passes the cut completes,
+    // and the payload fills what that leaves.
+    assert!(full.len() > 3000);
+    assert_eq!(cut.len(), 3000);
     assert!(report.passes < report.passes_total);
     let a = Decoder::open(&cut).unwrap().decode(Budget::All, 0).unwrap();
     assert!(!a.complete);
