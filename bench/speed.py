@@ -226,8 +226,11 @@ def main():
                        "sdv_process_wall_s": median(d_wall), "sdv_process_cpu_s": median(d_cpu),
                        "sdv_max_rss_bytes": max(d_rss)}
 
-    # OpenVDB at the same voxel size, under the system Python.
+    # OpenVDB at the same voxel size, under the system Python. Faces turned outward as sdv's
+    # repair does (the horse's are inward), so that pseudonormal signs mean the same for all.
     V, F = read_mesh(args.mesh, np, igl)
+    if np.einsum("ij,ij->i", V[F[:, 0]], np.cross(V[F[:, 1]], V[F[:, 2]])).sum() < 0:
+        F = np.ascontiguousarray(F[:, ::-1])
     mesh_npz = os.path.join(tmp, "mesh.npz")
     np.savez(mesh_npz, V=V, F=F)
     wall, out, _ = run([args.system_python, os.path.abspath(__file__), "--openvdb-worker",
@@ -256,7 +259,14 @@ def main():
         t = time.perf_counter()
         S = igl.signed_distance(P, V, F, sign_type=igl.SIGNED_DISTANCE_TYPE_PSEUDONORMAL)[0]
         igl_t.append(time.perf_counter() - t)
-    diff = np.abs(S - sdf_vals[idx].astype(np.float64)) / h
+    ours = sdf_vals[idx].astype(np.float64)
+    diff = np.abs(S - ours) / h
+    # Where the signs disagree, the generalised winding number (|w| > 1/2 inside) says who is
+    # right; the distance error is taken where they agree.
+    bad = np.sign(S) != np.sign(ours)
+    inside = np.abs(igl.winding_number(V, F, P[bad])) > 0.5
+    sdv_right = int(np.sum(inside == (ours[bad] < 0)))
+    diff = diff[~bad] if np.any(~bad) else diff
     res["distance"].update({
         "libigl_points": int(len(idx)), "libigl_stride": int(stride),
         "libigl_subset_s": median(igl_t), "libigl_runs_s": igl_t,
@@ -264,7 +274,8 @@ def main():
         "libigl_extrapolated": stride > 1,
         "sdv_vs_libigl_max_cells": float(diff.max()),
         "sdv_vs_libigl_mean_cells": float(diff.mean()),
-        "sdv_vs_libigl_sign_disagreements": int(np.sum(np.sign(S) != np.sign(sdf_vals[idx]))),
+        "sdv_vs_libigl_sign_disagreements": int(np.sum(bad)),
+        "sign_disagreements_sdv_right": sdv_right,
     })
     del P, S, sdf_vals
 
@@ -407,8 +418,9 @@ def report(r, args):
     for name, t, ratio in rows:
         print(f"{name:<52} {t:>9.3f} {'' if ratio is None else f'{ratio:.2f}x':>9}")
     print(f"  (sdv vs libigl on {d['libigl_points']} points: max {d['sdv_vs_libigl_max_cells']:.3f} "
-          f"cells, mean {d['sdv_vs_libigl_mean_cells']:.4f}, {d['sdv_vs_libigl_sign_disagreements']} "
-          f"sign disagreements; triangles sdv {mc['sdv_triangles']}, scikit-image {mc['skimage_triangles']})")
+          f"cells, mean {d['sdv_vs_libigl_mean_cells']:.4f} where the signs agree; "
+          f"{d['sdv_vs_libigl_sign_disagreements']} sign disagreements, the winding number sides with "
+          f"sdv at {d.get('sign_disagreements_sdv_right', '?')}; triangles sdv {mc['sdv_triangles']}, scikit-image {mc['skimage_triangles']})")
     print(f"{'memory (max RSS)':<36} {'samples':>11} {'MiB':>8} {'B/sample':>9}")
     for m_ in r["memory"]:
         print(f"{m_['what']:<36} {m_['samples']:>11} {m_['max_rss_bytes'] / 2**20:>8.1f} "
