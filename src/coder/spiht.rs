@@ -189,6 +189,14 @@ impl Tree {
         Ok(tree)
     }
 
+    /// Position of coefficient `i` (32-bit division: indices are below 2^31).
+    #[inline]
+    fn coords(&self, i: usize) -> [usize; 3] {
+        let (i, nx, ny) = (i as u32, self.dims[0] as u32, self.dims[1] as u32);
+        let (row, x) = (i / nx, i % nx);
+        [x as usize, (row % ny) as usize, (row / ny) as usize]
+    }
+
     /// Band, parent and in-band face neighbours of every coefficient, row segment by row
     /// segment, the planes in parallel.
     fn fill_rows(&mut self) {
@@ -263,11 +271,7 @@ impl Tree {
         let j = self.band[i] as usize;
         let me = self.bands[j];
         let kid = self.bands[j - 3];
-        let g = [
-            i % self.dims[0],
-            (i / self.dims[0]) % self.dims[1],
-            i / (self.dims[0] * self.dims[1]),
-        ];
+        let g = self.coords(i);
         let mut lo = [0; 3];
         let mut hi = [0; 3];
         for a in 0..3 {
@@ -402,11 +406,7 @@ impl State {
         // Only significant coefficients (the LSP) reconstruct to non-zero values.
         for &i in lsp {
             let i = i as usize;
-            let (x, y, z) = (
-                i % t.dims[0],
-                (i / t.dims[0]) % t.dims[1],
-                i / (t.dims[0] * t.dims[1]),
-            );
+            let [x, y, z] = t.coords(i);
             if x < e[0] && y < e[1] && z < e[2] {
                 grid[x + e[0] * (y + e[1] * z)] = self.value(t, i, mag[i]);
             }
@@ -430,11 +430,7 @@ impl State {
         if p.scale == 0 || j == t.nb {
             return 0;
         }
-        let g = [
-            i % t.dims[0],
-            (i / t.dims[0]) % t.dims[1],
-            i / (t.dims[0] * t.dims[1]),
-        ];
+        let g = t.coords(i);
         let (n, a) = t.shift[j];
         let start = t.bands[j].start;
         // Per axis: the two samples of V on either side of the centre (the same one twice
