@@ -685,6 +685,35 @@ impl Lists {
     }
 }
 
+/// Bit lengths of the largest descendant and grand-descendant of every coefficient, parent
+/// subbands from the finest up, the parents of one subband in parallel.
+fn descendant_bits(t: &Tree, mag: &[u32]) -> (Vec<u8>, Vec<u8>) {
+    let n = t.len();
+    let mut desc = vec![0u8; n];
+    let mut gdesc = vec![0u8; n];
+    let mut members = Vec::new();
+    for j in 3..t.nb {
+        members.clear();
+        t.indices(t.bands[j], &mut members);
+        let found: Vec<(u8, u8)> = members
+            .par_iter()
+            .map(|&p| {
+                let mut kids = [0u32; 27];
+                let k = t.children(p as usize, &mut kids);
+                kids[..k].iter().fold((0, 0), |(d, g), &c| {
+                    let c = c as usize;
+                    (d.max(bits(mag[c]).max(desc[c])), g.max(desc[c]))
+                })
+            })
+            .collect();
+        for (&p, (d, g)) in members.iter().zip(found) {
+            desc[p as usize] = d;
+            gdesc[p as usize] = g;
+        }
+    }
+    (desc, gdesc)
+}
+
 /// The encoder (paper VI): every plane from the top, or up to the pass that reaches
 /// `max_bytes`; the payload is then cut to `max_bytes`.
 pub(crate) fn encode<S: Sink>(
@@ -696,36 +725,19 @@ pub(crate) fn encode<S: Sink>(
     max_bytes: usize,
 ) -> Result<Encoded> {
     let n = t.len();
-    let mut mag = vec![0u32; n];
-    let mut top_bits = 0u8;
-    for i in 0..n {
-        let w = weights[t.band[i] as usize] as u32;
-        let m = (coeffs[i].unsigned_abs() as u64) << w;
-        if m > u32::MAX as u64 {
-            return Err(Error::TooLarge(format!(
-                "coder: coefficient {} at index {i} shifted by weight {w} exceeds 32 bits",
-                coeffs[i]
-            )));
-        }
-        mag[i] = m as u32;
-        top_bits = top_bits.max(bits(mag[i]));
+    let wide = |i: usize| (coeffs[i].unsigned_abs() as u64) << weights[t.band[i] as usize];
+    if let Some(i) = (0..n)
+        .into_par_iter()
+        .find_first(|&i| wide(i) > u32::MAX as u64)
+    {
+        return Err(Error::TooLarge(format!(
+            "coder: coefficient {} at index {i} shifted by weight {} exceeds 32 bits",
+            coeffs[i], weights[t.band[i] as usize]
+        )));
     }
-    // Bit lengths of the largest descendant and grand-descendant, bottom-up (finest first).
-    let mut desc = vec![0u8; n];
-    let mut gdesc = vec![0u8; n];
-    for j in 0..t.nb.saturating_sub(3) {
-        let b = t.bands[j];
-        for z in 0..b.size[2] {
-            for y in 0..b.size[1] {
-                for x in 0..b.size[0] {
-                    let c = t.index(b.start, [x, y, z]);
-                    let p = t.parent[c] as usize;
-                    desc[p] = desc[p].max(bits(mag[c]).max(desc[c]));
-                    gdesc[p] = gdesc[p].max(desc[c]);
-                }
-            }
-        }
-    }
+    let mag: Vec<u32> = (0..n).into_par_iter().map(|i| wide(i) as u32).collect();
+    let top_bits = mag.par_iter().map(|&m| bits(m)).max().unwrap_or(0);
+    let (desc, gdesc) = descendant_bits(t, &mag);
     let top = top_bits.saturating_sub(1);
     let mut st = State::new(n, weights, scale);
     sink.table(&st.ctx);
