@@ -73,7 +73,7 @@ def load_mesh(path):
 
 
 def sdv_series(name, path, res, entropy, tmp, samples, weighting="surface"):
-    out = os.path.join(tmp, f"{name}_{entropy}_{weighting}.sdv")
+    out = os.path.join(tmp, f"{name}_{res}_{entropy}_{weighting}.sdv")
     sh(SDV, "encode", path, "-o", out, "--resolution", str(res), "--entropy", entropy,
        "--weighting", weighting)
     info = json.loads(sh(SDV, "info", out, "--json"))
@@ -121,7 +121,7 @@ def quadric_draco_series(path, tmp, samples):
                                                     qualitythr=0.5, optimalplacement=True)
         m = ms.current_mesh()
         sv, sf = m.vertex_matrix(), m.face_matrix()
-        for q in (10, 12, 14):
+        for q in (8, 9, 10, 11, 12, 14):
             buf = DracoPy.encode(sv, sf, quantization_bits=q, compression_level=10)
             d = DracoPy.decode(buf)
             write_ply(dec, np.asarray(d.points), np.asarray(d.faces).reshape(-1, 3))
@@ -178,17 +178,68 @@ def pareto(points):
 
 
 def at_budget(points, budget):
-    """Best PSNR of the sdv curve using at most `budget` bytes."""
+    """Best PSNR of a curve using at most `budget` bytes (every prefix of one file, or the best
+    separate file that fits)."""
     ok = [p["psnr"] for p in points if p["bytes"] <= budget]
     return max(ok) if ok else float("nan")
 
 
-def crossing(ours, peer):
-    """Smallest size where the sdv curve is at least as good as the peer's (linear in log-bytes)."""
-    for p in sorted(peer, key=lambda p: p["bytes"]):
-        if at_budget(ours, p["bytes"]) < p["psnr"]:
-            return p["bytes"]
-    return None
+def interp(points, b):
+    """The upper envelope of `points`, linear in log-bytes between its points; nan outside."""
+    env = pareto([p for p in points if math.isfinite(p["psnr"])])
+    if not env or b < env[0]["bytes"]:
+        return float("nan")
+    if b >= env[-1]["bytes"]:
+        return env[-1]["psnr"]  # no more bytes help: the curve stays flat
+    for lo, hi in zip(env, env[1:]):
+        if lo["bytes"] <= b <= hi["bytes"]:
+            t = (math.log(b) - math.log(lo["bytes"])) / (math.log(hi["bytes"]) - math.log(lo["bytes"]))
+            return lo["psnr"] + t * (hi["psnr"] - lo["psnr"])
+    return float("nan")
+
+
+def crossings(ours, peer):
+    """Where the two upper envelopes (linear in log-bytes) cross, over the sizes both cover.
+
+    Returns (leader at the smallest common size, [(bytes, dB, leader above that size), ...]);
+    leader is "sdv" or "peer". Sizes beyond a curve's last point hold its last value (a longer
+    file cannot be worse).
+    """
+    lo = max(min(p["bytes"] for p in ours), min(p["bytes"] for p in peer))
+    hi = max(max(p["bytes"] for p in ours), max(p["bytes"] for p in peer))
+    if lo >= hi:
+        return None, []
+    grid = sorted({p["bytes"] for p in ours + peer if lo <= p["bytes"] <= hi} | {lo, hi})
+    fine = []
+    for a, b in zip(grid, grid[1:]):  # a few points between: interpolation is in log-bytes
+        fine += [math.exp(math.log(a) + k / 8 * (math.log(b) - math.log(a))) for k in range(8)]
+    fine.append(grid[-1])
+    diff = [(b, interp(ours, b) - interp(peer, b)) for b in fine]
+    diff = [(b, d) for b, d in diff if math.isfinite(d)]
+    if not diff:
+        return None, []
+    lead = lambda d: "sdv" if d >= 0 else "peer"  # noqa: E731
+    first = lead(diff[0][1])
+    out = []
+    for (b0, d0), (b1, d1) in zip(diff, diff[1:]):
+        if lead(d0) != lead(d1):
+            t = d0 / (d0 - d1)
+            b = math.exp(math.log(b0) + t * (math.log(b1) - math.log(b0)))
+            out.append((b, interp(peer, b), lead(d1)))
+    return first, out
+
+
+def describe_crossings(ours, peer, name):
+    first, cs = crossings(ours, peer)
+    if first is None:
+        return "no common sizes"
+    who = lambda w: "sdv" if w == "sdv" else name  # noqa: E731
+    if not cs:
+        return f"{who(first)} ahead at every common size"
+    parts = [f"{who(first)} ahead from the smallest common size"]
+    for b, db, w in cs:
+        parts.append(f"{who(w)} ahead above {b / 1000:.1f} KB ({db:.1f} dB)")
+    return "; ".join(parts)
 
 
 def main():
@@ -196,36 +247,47 @@ def main():
     ap.add_argument("--meshes", default=",".join(MESHES))
     ap.add_argument("--samples", type=int, default=200000)
     ap.add_argument("--out", default=os.path.join(ROOT, "bench", "results", "rd.json"))
-    ap.add_argument("--resolution", action="append", default=[], metavar="MESH=N",
-                    help="sdv resolution for one mesh (default: the table above)")
+    ap.add_argument("--resolution", action="append", default=[], metavar="MESH=N[,N...]",
+                    help="sdv resolution(s) for one mesh (default: the table above); with several,"
+                         " one file per resolution, reported per resolution and as the envelope;"
+                         " the first is the one the baselines use")
+    ap.add_argument("--no-baselines", action="store_true",
+                    help="skip the plain-order and raw+deflate sdv files")
     ap.add_argument("--no-peers", action="store_true",
                     help="only the sdv curves (needs numpy alone, no pymeshlab, DracoPy, pysz)")
     ap.add_argument("--plot", default=None, help="PNG of bytes against PSNR (default: beside --out)")
     args = ap.parse_args()
-    override = {k: int(v) for k, v in (a.split("=") for a in args.resolution)}
+    override = {k: [int(x) for x in v.split(",")] for k, v in (a.split("=") for a in args.resolution)}
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.meshes.split(","):
             file, res, sz_res = MESHES[name]
-            res = override.get(name, res)
+            resolutions = override.get(name, [res])
+            res = resolutions[0]
             path = os.path.join(SHARED, file)
-            print(f"== {name} ({file}), sdv at --resolution {res}", file=sys.stderr)
-            r = {
-                "resolution": res,
-                "sdv": sdv_series(name, path, res, "arithmetic", tmp, args.samples),
-                "sdv_plain_order": sdv_series(name, path, res, "arithmetic", tmp, args.samples,
-                                              "none"),
-                "raw_deflate": sdv_series(name, path, res, "raw", tmp, args.samples),
-            }
+            print(f"== {name} ({file}), sdv at --resolution {resolutions}", file=sys.stderr)
+            by_res = {}
+            for n in resolutions:
+                by_res[n] = sdv_series(name, path, n, "arithmetic", tmp, args.samples)
+            r = {"resolution": res, "sdv": by_res[res]}
+            if len(resolutions) > 1:
+                r["sdv_by_resolution"] = {str(n): by_res[n] for n in sorted(by_res)}
+                r["sdv_envelope"] = pareto([dict(p, resolution=n) for n, s in by_res.items()
+                                            for p in s["points"]])
+            if not args.no_baselines:
+                r["sdv_plain_order"] = sdv_series(name, path, res, "arithmetic", tmp, args.samples,
+                                                  "none")
+                r["raw_deflate"] = sdv_series(name, path, res, "raw", tmp, args.samples)
             if not args.no_peers:
                 r["draco"] = draco_series(path, tmp, args.samples)
                 r["quadric_draco"] = quadric_draco_series(path, tmp, args.samples)
                 r["sz3"] = sz3_series(path, sz_res, tmp, args.samples)
             results[name] = r
             report(name, r)
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as fh:
-        json.dump(results, fh, indent=1)
+            sys.stdout.flush()
+            os.makedirs(os.path.dirname(args.out), exist_ok=True)
+            with open(args.out, "w") as fh:  # after every mesh: a long run keeps what it did
+                json.dump(results, fh, indent=1)
     print(f"wrote {args.out}", file=sys.stderr)
     png = args.plot or os.path.splitext(args.out)[0] + ".png"
     plot(results, png)
@@ -247,11 +309,19 @@ def plot(results, png):
         x0 = k * W
         series = {s: (r[s]["points"] if isinstance(r[s], dict) else r[s])
                   for s in COLOURS if s in r}
+        colours = dict(COLOURS)
+        for i, (n, sr) in enumerate(r.get("sdv_by_resolution", {}).items()):
+            if int(n) != r["resolution"]:
+                series[f"sdv {n}"] = sr["points"]
+                colours[f"sdv {n}"] = (255, 110 + 40 * (i % 4), 110 + 40 * (i % 4))
+        if "sdv_by_resolution" in r:
+            series[f"sdv {r['resolution']}"] = series.pop("sdv")
+            colours[f"sdv {r['resolution']}"] = COLOURS["sdv"]
         pts = [p for v in series.values() for p in v if math.isfinite(p["psnr"])]
         if not pts:
             continue
         bmin, bmax = math.log10(500), math.log10(max(p["bytes"] for p in pts) * 1.1)
-        dmin = min(40.0, min(p["psnr"] for p in pts))
+        dmin = 40.0  # below that every curve is a blob; points under it are left out
         dmax = max(p["psnr"] for p in pts) + 1
         fx = lambda b: x0 + M + (math.log10(max(b, 500)) - bmin) / (bmax - bmin) * (W - 2 * M)  # noqa: E731
         fy = lambda d: H - M + 10 - (d - dmin) / (dmax - dmin) * (H - 2 * M)  # noqa: E731
@@ -265,11 +335,12 @@ def plot(results, png):
         for d in range(int(dmin // 5 * 5 + 5), int(dmax) + 1, 5):
             dr.line([x0 + M - 4, fy(d), x0 + M, fy(d)], fill="black")
             dr.text((x0 + 8, fy(d) - 6), f"{d} dB", fill="black")
-        dr.text((x0 + M, 8), f"{name} (sdv --resolution {r['resolution']})", fill="black")
+        res = ",".join(r.get("sdv_by_resolution", {str(r["resolution"]): 0}))
+        dr.text((x0 + M, 8), f"{name} (sdv --resolution {res})", fill="black")
         for j, (s, v) in enumerate(series.items()):
-            c = COLOURS[s]
+            c = colours[s]
             line = [(fx(p["bytes"]), fy(p["psnr"])) for p in sorted(v, key=lambda p: p["bytes"])
-                    if math.isfinite(p["psnr"])]
+                    if math.isfinite(p["psnr"]) and p["psnr"] >= dmin]
             if len(line) > 1:
                 dr.line(line, fill=c, width=2)
             for x, y in line:
@@ -278,34 +349,64 @@ def plot(results, png):
     img.save(png)
 
 
+def takeover(ours, peer):
+    """Size above which the peer stays ahead for good (inf when sdv leads at the largest size)."""
+    first, cs = crossings(ours, peer)
+    if first is None:
+        return float("nan")
+    last = cs[-1][2] if cs else first
+    if last == "sdv":
+        return float("inf")
+    return cs[-1][0] if cs else 0.0
+
+
 def report(name, r):
     ours = r["sdv"]["points"]
-    print(f"\n### {name} (sdv at --resolution {r['resolution']}, one file of {r['sdv']['size']} bytes)\n")
-    print("| budget | sdv (dB) | sdv plain order (dB) | raw+deflate (dB) |")
-    print("|---:|---:|---:|---:|")
+    by_res = r.get("sdv_by_resolution", {str(r["resolution"]): r["sdv"]})
+    cols = [(f"sdv {n}", s["points"]) for n, s in by_res.items()]
+    if "sdv_envelope" in r:
+        cols.append(("sdv best of all", r["sdv_envelope"]))
+    if "sdv_plain_order" in r:
+        cols.append((f"plain order {r['resolution']}", r["sdv_plain_order"]["points"]))
+        cols.append((f"raw+deflate {r['resolution']}", r["raw_deflate"]["points"]))
+    sizes = ", ".join(f"{n}: {s['size']} B" for n, s in by_res.items())
+    print(f"\n### {name} (sdv files by --resolution: {sizes})\n")
+    print("| budget | " + " | ".join(f"{c} (dB)" for c, _ in cols) + " |")
+    print("|---:|" + "---:|" * len(cols))
     for kb in [2, 4, 8, 10, 12, 16, 20, 32, 50, 64, 100]:
         b = kb * 1000
-        print(f"| {kb} KB | {at_budget(ours, b):.2f} | {at_budget(r['sdv_plain_order']['points'], b):.2f}"
-              f" | {at_budget(r['raw_deflate']['points'], b):.2f} |")
-    a, w = r["sdv"]["payload_ends"], r["raw_deflate"]["payload_ends"]
-    ratios = [1 - x / y for x, y in zip(a, w) if y > 0]
-    print("\n| pass | arithmetic (payload bytes) | raw+deflate | smaller by |")
-    print("|---:|---:|---:|---:|")
-    for k, (x, y) in enumerate(zip(a, w)):
-        print(f"| {k} | {x} | {y} | {100 * (1 - x / y) if y else 0:.1f} % |")
-    if ratios:
-        print(f"\narithmetic vs raw+deflate at equal pass: {100 * min(ratios):.1f} % to "
-              f"{100 * max(ratios):.1f} % smaller")
+        print(f"| {kb} KB | " + " | ".join(f"{at_budget(v, b):.2f}" for _, v in cols) + " |")
+    if "raw_deflate" in r:
+        a, w = r["sdv"]["payload_ends"], r["raw_deflate"]["payload_ends"]
+        ratios = [1 - x / y for x, y in zip(a, w) if y > 0]
+        print("\n| pass | arithmetic (payload bytes) | raw+deflate | smaller by |")
+        print("|---:|---:|---:|---:|")
+        for k, (x, y) in enumerate(zip(a, w)):
+            print(f"| {k} | {x} | {y} | {100 * (1 - x / y) if y else 0:.1f} % |")
+        if ratios:
+            print(f"\narithmetic vs raw+deflate at equal pass: {100 * min(ratios):.1f} % to "
+                  f"{100 * max(ratios):.1f} % smaller")
     for peer in ("draco", "quadric_draco", "sz3"):
         if peer not in r:
             continue
+        pts = r[peer]
         print(f"\n{peer}: " + ", ".join(f"{p['bytes'] / 1000:.1f} KB → {p['psnr']:.2f} dB"
-                                        for p in r[peer]))
-        print(f"  sdv at the same sizes: " + ", ".join(f"{at_budget(ours, p['bytes']):.2f}"
-                                                      for p in r[peer]))
-        c = crossing(ours, r[peer])
-        print(f"  sdv is at least as good as {peer} up to: "
-              + ("every size measured" if c is None else f"{c / 1000:.1f} KB"))
+                                        for p in pts))
+        for n, s in by_res.items():
+            print(f"  sdv {n} at the same sizes: " + ", ".join(
+                f"{at_budget(s['points'], p['bytes']):.2f}" for p in pts))
+        for n, s in by_res.items():
+            print(f"  crossing, sdv {n}: {describe_crossings(s['points'], pts, peer)}")
+        if len(by_res) > 1:
+            score = {n: takeover(by_res[n]["points"], pts) for n in by_res}
+            best = max(by_res, key=lambda n: score[n])
+            if score[best] > 0:
+                print(f"  best resolution against {peer} (sdv ahead up to the largest size): {best}")
+            else:
+                print(f"  best resolution against {peer}: none ({peer} ahead above the smallest "
+                      "common size at every resolution)")
+            print(f"  crossing, sdv best of all resolutions: "
+                  f"{describe_crossings(r['sdv_envelope'], pts, peer)}")
 
 
 if __name__ == "__main__":
