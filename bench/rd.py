@@ -201,10 +201,14 @@ def interp(points, b):
 def crossings(ours, peer):
     """Where the two upper envelopes (linear in log-bytes) cross, over the sizes both cover.
 
+    `ours` is one curve or a tuple of curves (several resolutions: their best at each size).
     Returns (leader at the smallest common size, [(bytes, dB, leader above that size), ...]);
     leader is "sdv" or "peer". Sizes beyond a curve's last point hold its last value (a longer
     file cannot be worse).
     """
+    curves = ours if isinstance(ours, tuple) else (ours,)
+    ours = [p for c in curves for p in c]
+    best = lambda b: max(interp(c, b) for c in curves)  # noqa: E731
     lo = max(min(p["bytes"] for p in ours), min(p["bytes"] for p in peer))
     hi = max(max(p["bytes"] for p in ours), max(p["bytes"] for p in peer))
     if lo >= hi:
@@ -214,7 +218,7 @@ def crossings(ours, peer):
     for a, b in zip(grid, grid[1:]):  # a few points between: interpolation is in log-bytes
         fine += [math.exp(math.log(a) + k / 8 * (math.log(b) - math.log(a))) for k in range(8)]
     fine.append(grid[-1])
-    diff = [(b, interp(ours, b) - interp(peer, b)) for b in fine]
+    diff = [(b, best(b) - interp(peer, b)) for b in fine]
     diff = [(b, d) for b, d in diff if math.isfinite(d)]
     if not diff:
         return None, []
@@ -237,8 +241,10 @@ def describe_crossings(ours, peer, name):
     if not cs:
         return f"{who(first)} ahead at every common size"
     parts = [f"{who(first)} ahead from the smallest common size"]
+    top = max(p["bytes"] for p in peer)
     for b, db, w in cs:
-        parts.append(f"{who(w)} ahead above {b / 1000:.1f} KB ({db:.1f} dB)")
+        plateau = " (past the peer's largest file: against its plateau)" if b > top else ""
+        parts.append(f"{who(w)} ahead above {b / 1000:.1f} KB ({db:.1f} dB){plateau}")
     return "; ".join(parts)
 
 
@@ -386,10 +392,10 @@ def report(name, r):
         if ratios:
             print(f"\narithmetic vs raw+deflate at equal pass: {100 * min(ratios):.1f} % to "
                   f"{100 * max(ratios):.1f} % smaller")
-    for peer in ("draco", "quadric_draco", "sz3"):
-        if peer not in r:
-            continue
-        pts = r[peer]
+    peers = {k: r[k] for k in ("draco", "quadric_draco", "sz3") if k in r}
+    if "draco" in r and "quadric_draco" in r:  # what a mesh user would pick at each size
+        peers["best_of_draco_and_quadric"] = pareto(r["draco"] + r["quadric_draco"])
+    for peer, pts in peers.items():
         print(f"\n{peer}: " + ", ".join(f"{p['bytes'] / 1000:.1f} KB → {p['psnr']:.2f} dB"
                                         for p in pts))
         for n, s in by_res.items():
@@ -400,13 +406,16 @@ def report(name, r):
         if len(by_res) > 1:
             score = {n: takeover(by_res[n]["points"], pts) for n in by_res}
             best = max(by_res, key=lambda n: score[n])
-            if score[best] > 0:
+            if score[best] == float("inf"):
+                print(f"  sdv ahead of {peer} at every size past the last crossing at: "
+                      + ", ".join(n for n in by_res if score[n] == float("inf")))
+            elif score[best] > 0:
                 print(f"  best resolution against {peer} (sdv ahead up to the largest size): {best}")
             else:
                 print(f"  best resolution against {peer}: none ({peer} ahead above the smallest "
                       "common size at every resolution)")
             print(f"  crossing, sdv best of all resolutions: "
-                  f"{describe_crossings(r['sdv_envelope'], pts, peer)}")
+                  f"{describe_crossings(tuple(v['points'] for v in by_res.values()), pts, peer)}")
 
 
 if __name__ == "__main__":
