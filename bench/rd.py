@@ -80,8 +80,9 @@ def sdv_series(name, path, res, entropy, tmp, samples, weighting="surface"):
     size = os.path.getsize(out)
     ends = [p["end"] for p in info["passes"]]
     points = []
-    budgets = sorted(set([e for e in ends if e > info["payload_offset"]] +
-                         [b * 1000 for b in BUDGETS_KB if b * 1000 < size] + [size]))
+    start = info["payload_offset"]  # a budget inside the headers is refused by decode
+    budgets = sorted(set([e for e in ends if e > start] +
+                         [b * 1000 for b in BUDGETS_KB if start < b * 1000 < size] + [size]))
     dec = os.path.join(tmp, "dec.ply")
     for b in budgets:
         log = sh(SDV, "decode", out, "-o", dec, "--bytes", str(b))
