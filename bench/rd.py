@@ -320,7 +320,8 @@ def plot(results, png):
         for i, (n, sr) in enumerate(r.get("sdv_by_resolution", {}).items()):
             if int(n) != r["resolution"]:
                 series[f"sdv {n}"] = sr["points"]
-                colours[f"sdv {n}"] = (255, 110 + 40 * (i % 4), 110 + 40 * (i % 4))
+                colours[f"sdv {n}"] = [(250, 120, 150), (170, 60, 20), (255, 90, 210),
+                                       (120, 20, 60)][i % 4]
         if "sdv_by_resolution" in r:
             series[f"sdv {r['resolution']}"] = series.pop("sdv")
             colours[f"sdv {r['resolution']}"] = COLOURS["sdv"]
