@@ -37,8 +37,17 @@ def run(cmd):
     return wall, out, err
 
 
+TIME = "/usr/bin/time"
+
+
 def run_rusage(cmd):
-    """Runs cmd with its own rusage (os.wait4): (wall s, cpu s, max RSS bytes, stdout, stderr)."""
+    """Runs cmd with its own rusage (os.wait4): (wall s, cpu s, max RSS bytes, stdout, stderr).
+
+    A forked child's max RSS starts at this Python process's (the kernel keeps the high-water
+    mark across exec), so the peak comes from /usr/bin/time, whose own exec starts small."""
+    timed = os.path.exists(TIME)
+    if timed:
+        cmd = [TIME, "-f", "SDV_MAXRSS_KB %M", *cmd]
     r_out, w_out = os.pipe()
     r_err, w_err = os.pipe()
     t = time.perf_counter()
@@ -60,7 +69,15 @@ def run_rusage(cmd):
     _, status, ru = os.wait4(pid, 0)
     wall = time.perf_counter() - t
     code = os.waitstatus_to_exitcode(status)
-    return wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss * 1024, out, err, code
+    rss = ru.ru_maxrss * 1024
+    if timed:
+        lines = err.splitlines()
+        mark = [l for l in lines if l.startswith("SDV_MAXRSS_KB ")]
+        if mark:
+            rss = int(mark[-1].split()[1]) * 1024
+        err = "\n".join(l for l in lines if not l.startswith("SDV_MAXRSS_KB ")
+                        and not l.startswith("Command exited with non-zero status"))
+    return wall, ru.ru_utime + ru.ru_stime, rss, out, err, code
 
 
 def sdv_run(cmd):
