@@ -11,9 +11,15 @@
 //! header that rotates them is refused rather than silently misplaced.
 //!
 //! Spacing may be anisotropic; the distance grid is isotropic (`volume::Grid`), so
-//! [`ScalarField::distance_grid`] chooses a cell (by default the smallest spacing, which keeps the
-//! field's own grid when it is isotropic) and the field is evaluated there by trilinear
-//! interpolation.
+//! [`ScalarField::distance_grid`] chooses a cell and the field is evaluated there by trilinear
+//! interpolation. The default cell is [`ScalarField::default_cell`]: `s_min · sqrt(s_min /
+//! s_max)` for the smallest and largest spacings, which is the field's own grid when it is
+//! isotropic. The smallest spacing alone (the earlier rule) cannot hold the sub-cell pieces and
+//! thin sheets of an anisotropic field's marching-cubes surface (CT head, 3.2×3.2×1.5: 16 of
+//! 29 components, 62.4 dB at the full decode); the rule's cell 1.03 keeps 26 and reaches
+//! Draco-8's PSNR at 20 KB instead of never, while s_min² / s_max (0.70; 0.75 measured: 28
+//! components) costs 2.5 times the samples and more bytes at that PSNR
+//! (bench/isosurface_results.md).
 
 pub mod inr;
 pub mod metaimage;
@@ -157,17 +163,32 @@ impl ScalarField {
         (m - a.min(b).min(c)) <= 1e-6 * m
     }
 
+    /// The default cell of the distance grid: the spacing of an isotropic field (its own grid),
+    /// and `s_min · sqrt(s_min / s_max)` for an anisotropic one, with `s_min` and `s_max` the
+    /// smallest and largest spacings. The geometric mean of `s_min` (which keeps the finest
+    /// axis but not the sub-cell pieces the coarse axes give the marching-cubes surface) and
+    /// `s_min² / s_max` (which refines the finest axis as much as the coarse axes are coarser
+    /// than it); measured on the CT head in bench/isosurface_results.md.
+    pub fn default_cell(&self) -> f64 {
+        let lo = self.spacing.iter().cloned().fold(f64::INFINITY, f64::min);
+        if self.is_isotropic() {
+            return lo;
+        }
+        let hi = self.spacing.iter().cloned().fold(0.0, f64::max);
+        lo * (lo / hi).sqrt()
+    }
+
     /// The isotropic distance grid for this field, on the field's box from its origin (paper
-    /// II: the distance volume's boundary coincides with the field's). `None`: the cell is the
-    /// smallest spacing, so an isotropic field keeps its own grid; `Resolution(n)`: `n` samples
-    /// along the longest side; `Cell(h)`: that cell. Along each axis the grid holds every
-    /// sample `origin + i·h` inside the box.
+    /// II: the distance volume's boundary coincides with the field's). `None`: the cell is
+    /// [`ScalarField::default_cell`], so an isotropic field keeps its own grid;
+    /// `Resolution(n)`: `n` samples along the longest side; `Cell(h)`: that cell. Along each
+    /// axis the grid holds every sample `origin + i·h` inside the box.
     pub fn distance_grid(&self, sizing: Option<Sizing>) -> Result<Grid> {
         let (lo, hi) = self.bounds();
         let ext = [0, 1, 2].map(|a| hi[a] - lo[a]);
         let longest = ext.iter().cloned().fold(0.0, f64::max);
         let h = match sizing {
-            None => self.spacing.iter().cloned().fold(f64::INFINITY, f64::min),
+            None => self.default_cell(),
             Some(Sizing::Resolution(n)) => {
                 if n < 2 {
                     return Err(Error::invalid(format!(
@@ -638,13 +659,22 @@ mod tests {
     #[test]
     fn distance_grid_keeps_an_isotropic_grid_and_refines_an_anisotropic_one() {
         let mut f = ramp();
+        // Spacing 1 × 2 × 4: cell 1 · sqrt(1 / 4).
         let g = f.distance_grid(None).unwrap();
-        assert_eq!(g.h, 1.0);
+        assert_eq!(g.h, 0.5);
+        assert_eq!(g.dims, [7, 9, 9]);
+        let g = f.distance_grid(Some(Sizing::Cell(1.0))).unwrap();
         assert_eq!(g.dims, [4, 5, 5]);
         f.spacing = [2.0; 3];
         let g = f.distance_grid(None).unwrap();
         assert_eq!((g.h, g.dims, g.origin), (2.0, [4, 3, 2], [1.0, 0.0, 0.0]));
         assert!(f.distance_grid(Some(Sizing::Cell(0.0))).is_err());
+        // Anisotropic: s_min · sqrt(s_min / s_max), finer than the smallest spacing.
+        f.spacing = [4.0, 4.0, 1.0];
+        let g = f.distance_grid(None).unwrap();
+        assert_eq!((g.h, g.dims), (0.5, [25, 17, 9]));
+        f.spacing = [3.2, 3.2, 1.5];
+        assert!((f.default_cell() - 1.5 * (1.5f64 / 3.2).sqrt()).abs() < 1e-12);
     }
 
     #[test]

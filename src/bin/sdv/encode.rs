@@ -12,7 +12,8 @@ pub(crate) struct EncodeArgs {
     pub(crate) output: PathBuf,
     /// Treat the input as a scalar volume (NRRD, MetaImage, VTK, NIfTI, INRIMAGE, raw) and
     /// encode its isosurface at this value. The grid is the field's own unless --resolution
-    /// or --cell say otherwise (anisotropic fields: cell = the smallest spacing).
+    /// or --cell say otherwise (anisotropic fields: cell = s_min * sqrt(s_min / s_max) for the
+    /// smallest and largest spacings).
     #[arg(long)]
     pub(crate) iso: Option<f64>,
     /// With --iso: Newton iterations refining each linearised closest point (implies
