@@ -2,8 +2,10 @@
 """Isosurface rate-distortion: the .sdv prefixes of a field's isosurface against the field's own
 marching-cubes isosurface (`sdv compare`), and Draco (DracoPy) on that same mesh.
 
-usage: isosurface.py SDV_BINARY VOLUME ISO WORKDIR [samples] [-- ENCODE_ARGS...]
-prints a markdown table: bytes, PSNR and components/genus per .sdv pass, then per Draco
+usage: isosurface.py SDV_BINARY VOLUME ISO WORKDIR [samples] [--cuts START:STOP:STEP]
+                     [-- ENCODE_ARGS...]
+prints a markdown table: bytes, PSNR and components/genus per .sdv pass, then (with --cuts) per
+byte cut `sdv decode --bytes N` for N in START, START + STEP, ... <= STOP, then per Draco
 quantisation. ENCODE_ARGS go to `sdv encode` (e.g. `--cell 2`).
 Needs pymeshlab and DracoPy (bench only; the test suite does not use Python).
 """
@@ -37,6 +39,11 @@ def main():
     if "--" in argv:
         i = argv.index("--")
         argv, extra = argv[:i], argv[i + 1:]
+    cuts = None
+    if "--cuts" in argv:
+        i = argv.index("--cuts")
+        cuts = [int(x) for x in argv[i + 1].split(":")]
+        argv = argv[:i] + argv[i + 2:]
     sdv, vol, iso, work = argv[:4]
     samples = int(argv[4]) if len(argv) > 4 else 200000
     os.makedirs(work, exist_ok=True)
@@ -61,6 +68,13 @@ def main():
     print(f"\nreference (marching cubes of the field): components / genus {topo(ref_topo)}")
     print("\n| .sdv passes | bytes | PSNR (dB) | components / genus |\n|---|---|---|---|")
     print("\n".join(rows))
+    if cuts:
+        start, stop, step = cuts
+        print("\n| .sdv byte cut | PSNR (dB) | components / genus |\n|---|---|---|")
+        for n in range(start, stop + 1, step):
+            run(sdv, "decode", enc, "-o", dec, "--bytes", str(n))
+            p, _, tb = compare(sdv, ref, dec, samples)
+            print(f"| {n} | {p:.2f} | {topo(tb)} |")
     ms = pymeshlab.MeshSet()
     ms.load_new_mesh(ref)
     m = ms.current_mesh()
