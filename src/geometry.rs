@@ -86,7 +86,12 @@ pub fn closest_point_triangle(p: V3, a: V3, b: V3, c: V3) -> (V3, Feature) {
         return (b, Feature::Vertex(1));
     }
     let vc = d1 * d4 - d3 * d2;
+    // An edge whose corners coincide (zero length) would give t = 0 / 0 below: such a
+    // triangle is degenerate and handled as one.
     if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        if d1 - d3 <= 0.0 {
+            return closest_point_degenerate(p, a, b, c);
+        }
         let t = d1 / (d1 - d3);
         return (add(a, scale(ab, t)), Feature::Edge(2));
     }
@@ -98,11 +103,17 @@ pub fn closest_point_triangle(p: V3, a: V3, b: V3, c: V3) -> (V3, Feature) {
     }
     let vb = d5 * d2 - d1 * d6;
     if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        if d2 - d6 <= 0.0 {
+            return closest_point_degenerate(p, a, b, c);
+        }
         let t = d2 / (d2 - d6);
         return (add(a, scale(ac, t)), Feature::Edge(1));
     }
     let va = d3 * d6 - d5 * d4;
     if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        if (d4 - d3) + (d5 - d6) <= 0.0 {
+            return closest_point_degenerate(p, a, b, c);
+        }
         let t = (d4 - d3) / ((d4 - d3) + (d5 - d6));
         return (add(b, scale(sub(c, b), t)), Feature::Edge(0));
     }
@@ -156,6 +167,16 @@ pub fn triangle_normal(a: V3, b: V3, c: V3) -> V3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn triangle_with_coincident_corners_gives_a_finite_closest_point() {
+        // Each pair of corners coincides in turn; 0 / 0 used to give NaN here.
+        let (o, x, p) = ([0.0; 3], [1.0, 0.0, 0.0], [0.5, 1.0, 0.0]);
+        for (a, b, c) in [(o, o, x), (o, x, o), (x, o, o)] {
+            let (q, _) = closest_point_triangle(p, a, b, c);
+            assert!((dist2(p, q) - 1.0).abs() < 1e-12, "{a:?} {b:?} {c:?}: {q:?}");
+        }
+    }
 
     fn brute(p: V3, a: V3, b: V3, c: V3) -> f64 {
         // Dense barycentric sampling: an upper bound on the true distance.

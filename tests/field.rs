@@ -503,10 +503,8 @@ fn components_thinner_than(m: &libsdv::Mesh, h: f64) -> usize {
         let b = boxes.entry(r).or_insert(([f32::MAX; 3], [f32::MIN; 3]));
         for &v in t {
             let p = m.positions[v as usize];
-            for a in 0..3 {
-                b.0[a] = b.0[a].min(p[a]);
-                b.1[a] = b.1[a].max(p[a]);
-            }
+            b.0 = [0, 1, 2].map(|a| b.0[a].min(p[a]));
+            b.1 = [0, 1, 2].map(|a| b.1[a].max(p[a]));
         }
     }
     boxes
