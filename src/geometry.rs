@@ -174,7 +174,10 @@ mod tests {
         let (o, x, p) = ([0.0; 3], [1.0, 0.0, 0.0], [0.5, 1.0, 0.0]);
         for (a, b, c) in [(o, o, x), (o, x, o), (x, o, o)] {
             let (q, _) = closest_point_triangle(p, a, b, c);
-            assert!((dist2(p, q) - 1.0).abs() < 1e-12, "{a:?} {b:?} {c:?}: {q:?}");
+            assert!(
+                (dist2(p, q) - 1.0).abs() < 1e-12,
+                "{a:?} {b:?} {c:?}: {q:?}"
+            );
         }
     }
 

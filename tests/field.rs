@@ -418,13 +418,9 @@ fn mr_head_and_iron_protein_isosurfaces_decode_with_their_components() {
 }
 
 /// The CT head (64×64×93 int16, spacing 3.2×3.2×1.5) at iso 500 with the default options:
-/// cell 1.5 · sqrt(1.5 / 3.2) ≈ 1.027, 197×197×135 samples. The full decode has exactly the
-/// components of the uncompressed distance volume's surface (the codec loses none), and the
-/// components of the field's own marching-cubes isosurface (29) up to the reference's sub-cell
-/// pieces: a piece thinner than one distance cell along some axis (11 here, most of them a
-/// single sample barely above 500) can fall between the samples (lost) or be cut by them
-/// (split), so the count may differ by at most that many. Measured: 26 (29 at cell 0.8, 16 at
-/// the earlier default 1.5; bench/isosurface_results.md).
+/// cell 3.2 / 4 = 0.8 (253×253×173 samples), so the field's x and y samples are on the grid.
+/// The full decode has the 29 components of the field's own marching-cubes isosurface (the
+/// earlier default, cell 1.5, kept 16; bench/isosurface_results.md).
 #[test]
 fn ct_head_isosurface_decodes_with_the_components_of_the_field() {
     let f = field::read(&data("headsq_64x64x93_int16le.nrrd")).unwrap();
@@ -434,9 +430,8 @@ fn ct_head_isosurface_decodes_with_the_components_of_the_field() {
     let reference = topology(&mc);
     assert_eq!(reference.components, 29);
     let grid = f.distance_grid(None).unwrap();
-    assert_eq!(grid.dims, [197, 197, 135]);
+    assert_eq!((grid.h, grid.dims), (0.8, [253, 253, 173]));
     let (vol, _) = field_distance(&f, &grid, &IsoOptions::new(iso)).unwrap();
-    let uncompressed = topology(&extract_mesh(&vol)).components;
     let (bytes, _) = encode_volume(&vol, &EncodeOptions::default()).unwrap();
     let dec = Decoder::open(&bytes)
         .unwrap()
@@ -444,82 +439,22 @@ fn ct_head_isosurface_decodes_with_the_components_of_the_field() {
         .unwrap();
     let mesh = extract_mesh(&dec.volume);
     let decoded = topology(&mesh);
-    assert_eq!(decoded.components, uncompressed);
+    assert_eq!(decoded.components, reference.components);
     assert_eq!(decoded.boundary_edges > 0, reference.boundary_edges > 0);
-    // Reference pieces thinner than a cell along some axis.
-    let sub_cell = components_thinner_than(&mc, grid.h);
-    assert_eq!(sub_cell, 11);
-    let diff = decoded.components.abs_diff(reference.components);
-    eprintln!(
-        "CT head: reference {} components ({sub_cell} sub-cell), decoded {}, {} bytes",
-        reference.components,
-        decoded.components,
-        bytes.len()
-    );
-    assert!(
-        diff <= sub_cell,
-        "{} against {}",
-        decoded.components,
-        reference.components
-    );
-    // And, as measured, by at most 3 (about a tenth of the reference's).
-    assert!(diff <= 3, "{}", decoded.components);
     let options = libsdv::metric::CompareOptions::default();
     let psnr = libsdv::metric::compare(&mc, &mesh, &options).unwrap().psnr;
-    // Draco at 8 quantisation bits reaches 65.13 dB on this reference (measured: 65.9).
-    assert!(psnr > 65.13, "{psnr} dB");
-}
-
-/// The connected components (through shared vertices, exactly coincident positions merged) of
-/// `m` whose bounding box is thinner than `h` along some axis.
-fn components_thinner_than(m: &libsdv::Mesh, h: f64) -> usize {
-    let mut index = std::collections::HashMap::new();
-    let ids: Vec<usize> = m
-        .positions
-        .iter()
-        .map(|p| {
-            let n = index.len();
-            *index.entry(p.map(f32::to_bits)).or_insert(n)
-        })
-        .collect();
-    let mut parent: Vec<usize> = (0..index.len()).collect();
-    fn find(p: &mut [usize], mut a: usize) -> usize {
-        while p[a] != a {
-            p[a] = p[p[a]];
-            a = p[a];
-        }
-        a
-    }
-    for t in &m.triangles {
-        let r = find(&mut parent, ids[t[0] as usize]);
-        for &v in &t[1..] {
-            let s = find(&mut parent, ids[v as usize]);
-            parent[s] = r;
-        }
-    }
-    let mut boxes: std::collections::HashMap<usize, ([f32; 3], [f32; 3])> = Default::default();
-    for t in &m.triangles {
-        let r = find(&mut parent, ids[t[0] as usize]);
-        let b = boxes.entry(r).or_insert(([f32::MAX; 3], [f32::MIN; 3]));
-        for &v in t {
-            let p = m.positions[v as usize];
-            b.0 = [0, 1, 2].map(|a| b.0[a].min(p[a]));
-            b.1 = [0, 1, 2].map(|a| b.1[a].max(p[a]));
-        }
-    }
-    boxes
-        .values()
-        .filter(|(lo, hi)| (0..3).any(|a| ((hi[a] - lo[a]) as f64) < h))
-        .count()
+    // Draco at 8 quantisation bits gives 65.13 dB on this reference (measured here: 74.5).
+    assert!(psnr > 70.0, "{psnr} dB");
 }
 
 #[test]
 fn anisotropic_field_is_resampled_on_an_isotropic_grid() {
     let mut f = field::read(&data("neghip_64x64x64_uint8.nhdr")).unwrap();
     f.spacing = [1.0, 1.0, 2.0];
-    // The default cell is s_min · sqrt(s_min / s_max); cell 1 keeps the field's slices.
+    // The default cell divides the largest spacing, 2, into ceil(2 / sqrt(1 / 2)) = 3 cells;
+    // cell 1 keeps the field's slices.
     let grid = f.distance_grid(None).unwrap();
-    assert_eq!((grid.h, grid.dims), (0.5f64.sqrt(), [90, 90, 179]));
+    assert_eq!((grid.h, grid.dims), (2.0 / 3.0, [95, 95, 190]));
     let grid = f.distance_grid(Some(Sizing::Cell(1.0))).unwrap();
     assert_eq!((grid.h, grid.dims), (1.0, [64, 64, 127]));
     let a = f.isosurface(150.0).unwrap();

@@ -12,14 +12,14 @@
 //!
 //! Spacing may be anisotropic; the distance grid is isotropic (`volume::Grid`), so
 //! [`ScalarField::distance_grid`] chooses a cell and the field is evaluated there by trilinear
-//! interpolation. The default cell is [`ScalarField::default_cell`]: `s_min · sqrt(s_min /
-//! s_max)` for the smallest and largest spacings, which is the field's own grid when it is
-//! isotropic. The smallest spacing alone (the earlier rule) cannot hold the sub-cell pieces and
-//! thin sheets of an anisotropic field's marching-cubes surface (CT head, 3.2×3.2×1.5: 16 of
-//! 29 components, 62.4 dB at the full decode); the rule's cell 1.03 keeps 26 and reaches
-//! Draco-8's PSNR at 20 KB instead of never, while s_min² / s_max (0.70; 0.75 measured: 28
-//! components) costs 2.5 times the samples and more bytes at that PSNR
-//! (bench/isosurface_results.md).
+//! interpolation. The default cell is [`ScalarField::default_cell`]: the spacing of an isotropic
+//! field (its own grid), else the largest cell that divides the largest spacing `s_max` into
+//! whole cells and is at most `s_min · sqrt(s_min / s_max)`, so the coarse axes' samples stay
+//! on the grid. The smallest spacing alone (the earlier rule) cannot hold the sub-cell pieces
+//! and thin sheets of an anisotropic field's marching-cubes surface: on the CT head
+//! (3.2×3.2×1.5) it keeps 16 of 29 components and saturates at 62.4 dB, never reaching Draco-8
+//! (65.13 dB at 32,207 B); the rule's cell 0.8 keeps all 29, saturates at 74.5 dB and reaches
+//! Draco-8's PSNR at 20,000 B (bench/isosurface_results.md).
 
 pub mod inr;
 pub mod metaimage;
@@ -163,19 +163,23 @@ impl ScalarField {
         (m - a.min(b).min(c)) <= 1e-6 * m
     }
 
-    /// The default cell of the distance grid: the spacing of an isotropic field (its own grid),
-    /// and `s_min · sqrt(s_min / s_max)` for an anisotropic one, with `s_min` and `s_max` the
-    /// smallest and largest spacings. The geometric mean of `s_min` (which keeps the finest
-    /// axis but not the sub-cell pieces the coarse axes give the marching-cubes surface) and
-    /// `s_min² / s_max` (which refines the finest axis as much as the coarse axes are coarser
-    /// than it); measured on the CT head in bench/isosurface_results.md.
+    /// The default cell of the distance grid: the spacing of an isotropic field (its own grid);
+    /// for an anisotropic one, `s_max / ceil(s_max / h0)` with `h0 = s_min · sqrt(s_min /
+    /// s_max)` (`s_min`, `s_max`: the smallest and largest spacings). That is the largest cell
+    /// at most `h0` that divides the largest spacing into whole cells, so the field's samples
+    /// along its coarsest axes lie on grid planes, as an isotropic field's all do on its own
+    /// grid: the one-sample pieces and thin sheets of its marching-cubes surface sit on those
+    /// samples. `h0`, the geometric mean of `s_min` and `s_min² / s_max`, bounds the cell from
+    /// above. CT head (3.2×3.2×1.5): 0.8; skull (3.94×3.94×3.65): 1.97. Measured in
+    /// bench/isosurface_results.md.
     pub fn default_cell(&self) -> f64 {
         let lo = self.spacing.iter().cloned().fold(f64::INFINITY, f64::min);
         if self.is_isotropic() {
             return lo;
         }
         let hi = self.spacing.iter().cloned().fold(0.0, f64::max);
-        lo * (lo / hi).sqrt()
+        let h0 = lo * (lo / hi).sqrt();
+        hi / (hi / h0 - 1e-9).ceil()
     }
 
     /// The isotropic distance grid for this field, on the field's box from its origin (paper
@@ -659,7 +663,7 @@ mod tests {
     #[test]
     fn distance_grid_keeps_an_isotropic_grid_and_refines_an_anisotropic_one() {
         let mut f = ramp();
-        // Spacing 1 × 2 × 4: cell 1 · sqrt(1 / 4).
+        // Spacing 1 × 2 × 4: 1 · sqrt(1 / 4) = 0.5 divides 4.
         let g = f.distance_grid(None).unwrap();
         assert_eq!(g.h, 0.5);
         assert_eq!(g.dims, [7, 9, 9]);
@@ -669,12 +673,14 @@ mod tests {
         let g = f.distance_grid(None).unwrap();
         assert_eq!((g.h, g.dims, g.origin), (2.0, [4, 3, 2], [1.0, 0.0, 0.0]));
         assert!(f.distance_grid(Some(Sizing::Cell(0.0))).is_err());
-        // Anisotropic: s_min · sqrt(s_min / s_max), finer than the smallest spacing.
+        // Anisotropic: s_max / ceil(s_max / (s_min · sqrt(s_min / s_max))).
         f.spacing = [4.0, 4.0, 1.0];
         let g = f.distance_grid(None).unwrap();
         assert_eq!((g.h, g.dims), (0.5, [25, 17, 9]));
         f.spacing = [3.2, 3.2, 1.5];
-        assert!((f.default_cell() - 1.5 * (1.5f64 / 3.2).sqrt()).abs() < 1e-12);
+        assert!((f.default_cell() - 0.8).abs() < 1e-12);
+        f.spacing = [3.94305, 3.94305, 3.65079];
+        assert!((f.default_cell() - 3.94305 / 2.0).abs() < 1e-12);
     }
 
     #[test]

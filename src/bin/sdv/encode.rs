@@ -12,8 +12,9 @@ pub(crate) struct EncodeArgs {
     pub(crate) output: PathBuf,
     /// Treat the input as a scalar volume (NRRD, MetaImage, VTK, NIfTI, INRIMAGE, raw) and
     /// encode its isosurface at this value. The grid is the field's own unless --resolution
-    /// or --cell say otherwise (anisotropic fields: cell = s_min * sqrt(s_min / s_max) for the
-    /// smallest and largest spacings).
+    /// or --cell say otherwise (anisotropic fields: the largest cell at most
+    /// s_min * sqrt(s_min / s_max) that divides s_max into whole cells, for the smallest and
+    /// largest spacings; 0.8 for 3.2 x 3.2 x 1.5).
     #[arg(long)]
     pub(crate) iso: Option<f64>,
     /// With --iso: Newton iterations refining each linearised closest point (implies
