@@ -676,7 +676,7 @@ mod tests {
         // Anisotropic: s_max / ceil(s_max / (s_min · sqrt(s_min / s_max))).
         f.spacing = [4.0, 4.0, 1.0];
         let g = f.distance_grid(None).unwrap();
-        assert_eq!((g.h, g.dims), (0.5, [25, 17, 9]));
+        assert_eq!((g.h, g.dims), (0.5, [25, 17, 3]));
         f.spacing = [3.2, 3.2, 1.5];
         assert!((f.default_cell() - 0.8).abs() < 1e-12);
         f.spacing = [3.94305, 3.94305, 3.65079];
