@@ -19,7 +19,7 @@
 //! and thin sheets of an anisotropic field's marching-cubes surface: on the CT head
 //! (3.2×3.2×1.5) it keeps 16 of 29 components and saturates at 62.4 dB, never reaching Draco-8
 //! (65.13 dB at 32,207 B); the rule's cell 0.8 keeps all 29, saturates at 74.5 dB and reaches
-//! Draco-8's PSNR at 20,000 B (bench/isosurface_results.md).
+//! Draco-8's PSNR at 18,500 B (bench/isosurface_results.md).
 
 pub mod inr;
 pub mod metaimage;
