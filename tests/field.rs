@@ -5,6 +5,7 @@ use libsdv::codec::{encode_volume, Budget, Decoder, EncodeOptions};
 use libsdv::distance::{field_distance, IsoOptions, ZeroSetRule};
 use libsdv::field::{self, raw::RawLayout, ScalarField, ScalarType};
 use libsdv::surface::{extract_mesh, topology};
+use libsdv::volume::Sizing;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -416,11 +417,45 @@ fn mr_head_and_iron_protein_isosurfaces_decode_with_their_components() {
     assert_eq!(round_trip_components(&f, 128.0).0, 25);
 }
 
+/// The CT head (64×64×93 int16, spacing 3.2×3.2×1.5) at iso 500 with the default options:
+/// cell 3.2 / 4 = 0.8 (253×253×173 samples), so the field's x and y samples are on the grid.
+/// The full decode has the 29 components of the field's own marching-cubes isosurface (the
+/// earlier default, cell 1.5, kept 16; bench/isosurface_results.md).
 #[test]
-fn anisotropic_field_is_resampled_on_the_smallest_spacing() {
+fn ct_head_isosurface_decodes_with_the_components_of_the_field() {
+    let f = field::read(&data("headsq_64x64x93_int16le.nrrd")).unwrap();
+    assert_eq!((f.dims, f.scalar), ([64, 64, 93], ScalarType::I16));
+    let iso = 500.0;
+    let mc = f.isosurface(iso as f32).unwrap();
+    let reference = topology(&mc);
+    assert_eq!(reference.components, 29);
+    let grid = f.distance_grid(None).unwrap();
+    assert_eq!((grid.h, grid.dims), (0.8, [253, 253, 173]));
+    let (vol, _) = field_distance(&f, &grid, &IsoOptions::new(iso)).unwrap();
+    let (bytes, _) = encode_volume(&vol, &EncodeOptions::default()).unwrap();
+    let dec = Decoder::open(&bytes)
+        .unwrap()
+        .decode(Budget::All, 0)
+        .unwrap();
+    let mesh = extract_mesh(&dec.volume);
+    let decoded = topology(&mesh);
+    assert_eq!(decoded.components, reference.components);
+    assert_eq!(decoded.boundary_edges > 0, reference.boundary_edges > 0);
+    let options = libsdv::metric::CompareOptions::default();
+    let psnr = libsdv::metric::compare(&mc, &mesh, &options).unwrap().psnr;
+    // Draco at 8 quantisation bits gives 65.13 dB on this reference (measured here: 74.5).
+    assert!(psnr > 70.0, "{psnr} dB");
+}
+
+#[test]
+fn anisotropic_field_is_resampled_on_an_isotropic_grid() {
     let mut f = field::read(&data("neghip_64x64x64_uint8.nhdr")).unwrap();
     f.spacing = [1.0, 1.0, 2.0];
+    // The default cell divides the largest spacing, 2, into ceil(2 / sqrt(1 / 2)) = 3 cells;
+    // cell 1 keeps the field's slices.
     let grid = f.distance_grid(None).unwrap();
+    assert_eq!((grid.h, grid.dims), (2.0 / 3.0, [95, 95, 190]));
+    let grid = f.distance_grid(Some(Sizing::Cell(1.0))).unwrap();
     assert_eq!((grid.h, grid.dims), (1.0, [64, 64, 127]));
     let a = f.isosurface(150.0).unwrap();
     // Linear with Newton steps, and the marching-cubes surface: (rule, newton, least PSNR).

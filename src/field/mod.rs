@@ -11,9 +11,15 @@
 //! header that rotates them is refused rather than silently misplaced.
 //!
 //! Spacing may be anisotropic; the distance grid is isotropic (`volume::Grid`), so
-//! [`ScalarField::distance_grid`] chooses a cell (by default the smallest spacing, which keeps the
-//! field's own grid when it is isotropic) and the field is evaluated there by trilinear
-//! interpolation.
+//! [`ScalarField::distance_grid`] chooses a cell and the field is evaluated there by trilinear
+//! interpolation. The default cell is [`ScalarField::default_cell`]: the spacing of an isotropic
+//! field (its own grid), else the largest cell that divides the largest spacing `s_max` into
+//! whole cells and is at most `s_min · sqrt(s_min / s_max)`, so the coarse axes' samples stay
+//! on the grid. The smallest spacing alone (the earlier rule) cannot hold the sub-cell pieces
+//! and thin sheets of an anisotropic field's marching-cubes surface: on the CT head
+//! (3.2×3.2×1.5) it keeps 16 of 29 components and saturates at 62.4 dB, never reaching Draco-8
+//! (65.13 dB at 32,207 B); the rule's cell 0.8 keeps all 29, saturates at 74.5 dB and reaches
+//! Draco-8's PSNR at 18,500 B (bench/isosurface_results.md).
 
 pub mod inr;
 pub mod metaimage;
@@ -157,17 +163,36 @@ impl ScalarField {
         (m - a.min(b).min(c)) <= 1e-6 * m
     }
 
+    /// The default cell of the distance grid: the spacing of an isotropic field (its own grid);
+    /// for an anisotropic one, `s_max / ceil(s_max / h0)` with `h0 = s_min · sqrt(s_min /
+    /// s_max)` (`s_min`, `s_max`: the smallest and largest spacings). That is the largest cell
+    /// at most `h0` that divides the largest spacing into whole cells, so the field's samples
+    /// along its coarsest axes lie on grid planes, as an isotropic field's all do on its own
+    /// grid: the one-sample pieces and thin sheets of its marching-cubes surface sit on those
+    /// samples. `h0`, the geometric mean of `s_min` and `s_min² / s_max`, bounds the cell from
+    /// above. CT head (3.2×3.2×1.5): 0.8; skull (3.94×3.94×3.65): 1.97. Measured in
+    /// bench/isosurface_results.md.
+    pub fn default_cell(&self) -> f64 {
+        let lo = self.spacing.iter().cloned().fold(f64::INFINITY, f64::min);
+        if self.is_isotropic() {
+            return lo;
+        }
+        let hi = self.spacing.iter().cloned().fold(0.0, f64::max);
+        let h0 = lo * (lo / hi).sqrt();
+        hi / (hi / h0 - 1e-9).ceil()
+    }
+
     /// The isotropic distance grid for this field, on the field's box from its origin (paper
-    /// II: the distance volume's boundary coincides with the field's). `None`: the cell is the
-    /// smallest spacing, so an isotropic field keeps its own grid; `Resolution(n)`: `n` samples
-    /// along the longest side; `Cell(h)`: that cell. Along each axis the grid holds every
-    /// sample `origin + i·h` inside the box.
+    /// II: the distance volume's boundary coincides with the field's). `None`: the cell is
+    /// [`ScalarField::default_cell`], so an isotropic field keeps its own grid;
+    /// `Resolution(n)`: `n` samples along the longest side; `Cell(h)`: that cell. Along each
+    /// axis the grid holds every sample `origin + i·h` inside the box.
     pub fn distance_grid(&self, sizing: Option<Sizing>) -> Result<Grid> {
         let (lo, hi) = self.bounds();
         let ext = [0, 1, 2].map(|a| hi[a] - lo[a]);
         let longest = ext.iter().cloned().fold(0.0, f64::max);
         let h = match sizing {
-            None => self.spacing.iter().cloned().fold(f64::INFINITY, f64::min),
+            None => self.default_cell(),
             Some(Sizing::Resolution(n)) => {
                 if n < 2 {
                     return Err(Error::invalid(format!(
@@ -638,13 +663,24 @@ mod tests {
     #[test]
     fn distance_grid_keeps_an_isotropic_grid_and_refines_an_anisotropic_one() {
         let mut f = ramp();
+        // Spacing 1 × 2 × 4: 1 · sqrt(1 / 4) = 0.5 divides 4.
         let g = f.distance_grid(None).unwrap();
-        assert_eq!(g.h, 1.0);
+        assert_eq!(g.h, 0.5);
+        assert_eq!(g.dims, [7, 9, 9]);
+        let g = f.distance_grid(Some(Sizing::Cell(1.0))).unwrap();
         assert_eq!(g.dims, [4, 5, 5]);
         f.spacing = [2.0; 3];
         let g = f.distance_grid(None).unwrap();
         assert_eq!((g.h, g.dims, g.origin), (2.0, [4, 3, 2], [1.0, 0.0, 0.0]));
         assert!(f.distance_grid(Some(Sizing::Cell(0.0))).is_err());
+        // Anisotropic: s_max / ceil(s_max / (s_min · sqrt(s_min / s_max))).
+        f.spacing = [4.0, 4.0, 1.0];
+        let g = f.distance_grid(None).unwrap();
+        assert_eq!((g.h, g.dims), (0.5, [25, 17, 3]));
+        f.spacing = [3.2, 3.2, 1.5];
+        assert!((f.default_cell() - 0.8).abs() < 1e-12);
+        f.spacing = [3.94305, 3.94305, 3.65079];
+        assert!((f.default_cell() - 3.94305 / 2.0).abs() < 1e-12);
     }
 
     #[test]
