@@ -229,16 +229,16 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
 /// headers it needs, the pass index listing only the passes that prefix completes (so a shorter
 /// index leaves more room for payload).
 fn fit_to_size(file: &mut SdvFile, max: usize) -> Result<()> {
-    // Headers with the first `k` passes listed and no payload.
+    // Headers with the first `k` passes listed and no payload (held aside meanwhile).
+    let mut payload = std::mem::take(&mut file.payload);
     let overhead = |k: usize| {
         format::write(&SdvFile {
-            payload: Vec::new(),
             passes: file.passes[..k].to_vec(),
             ..file.clone()
         })
         .len()
     };
-    let len = file.payload.len();
+    let len = payload.len();
     let ends: Vec<usize> = file.passes.iter().map(|p| p.end as usize).collect();
     // The payload length L lists the passes with end ≤ L; file size L + overhead grows with L,
     // so the longest L that fits has the most passes that fit.
@@ -250,14 +250,16 @@ fn fit_to_size(file: &mut SdvFile, max: usize) -> Result<()> {
         };
         let cut = hi.min(cap);
         if cut >= lo {
-            file.payload.truncate(cut);
+            payload.truncate(cut);
+            file.payload = payload;
             file.passes.truncate(k);
             return Ok(());
         }
     }
+    let need = overhead(0);
+    file.payload = payload;
     Err(Error::invalid(format!(
-        "size {max} bytes is smaller than the {} bytes of headers this file needs",
-        overhead(0)
+        "size {max} bytes is smaller than the {need} bytes of headers this file needs"
     )))
 }
 
