@@ -194,6 +194,8 @@ pub struct Decoder<'a> {
     code: u32,
     range: u32,
     missing: u32,
+    /// The last four bytes read (padding included), the latest lowest.
+    window: u32,
     started: bool,
     used: usize,
 }
@@ -207,6 +209,7 @@ impl<'a> Decoder<'a> {
             code: 0,
             range: u32::MAX,
             missing: 0,
+            window: 0,
             started: false,
             used: 0,
         }
@@ -222,11 +225,8 @@ impl<'a> Decoder<'a> {
             }
         };
         self.pos += 1;
+        self.window = (self.window << 8) | b;
         b
-    }
-
-    fn byte_at(&self, q: usize) -> u64 {
-        self.data.get(q).map_or(0, |&b| b as u64)
     }
 
     /// Decode one bit with `ctx`; `None` when the bit depends on bytes past the end of the
@@ -272,10 +272,8 @@ impl<'a> Decoder<'a> {
     /// unknown.
     #[inline]
     fn certain_without(&self, t: usize, bit: bool, bound: u32) -> bool {
-        let mut val = 0u64;
-        for q in self.pos - t..self.pos {
-            val = (val << 8) | self.byte_at(q);
-        }
+        // The value of the last `t` bytes read (t ≤ 4: they are all in the window).
+        let val = self.window as u64 & ((1u64 << (8 * t)) - 1);
         let code_t = self.code as i64 - val as i64;
         if bit {
             code_t >= bound as i64

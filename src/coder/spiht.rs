@@ -322,6 +322,8 @@ struct State {
     kid_sign: Vec<i8>,
     /// 1 once the coefficient's type-A set was found significant.
     split: Vec<u8>,
+    /// What the in-band face neighbours say, kept up to date by [`State::mark`].
+    around: Vec<Around>,
     /// The distance prediction of the current plane ([`State::predict`]).
     pred: Prediction,
     ctx: Vec<Context>,
@@ -338,6 +340,22 @@ struct Prediction {
     ext: [usize; 3],
     /// 1 when the layout has three steps or more, else 0 (`V` at full resolution).
     level: usize,
+    /// Per subband: the largest `A = |8·V(centre)|` of class 0 and of class ≤ 1 (the integer
+    /// square roots of `64·r²·s²` and of four times that).
+    cut: Vec<[u64; 2]>,
+}
+
+/// The significant in-band face neighbours of a coefficient, counted as they become
+/// significant.
+#[derive(Clone, Copy, Default)]
+struct Around {
+    /// Significant neighbours.
+    count: u8,
+    /// Of those, the ones that became significant at plane `tag − 1`.
+    recent: u8,
+    tag: u8,
+    /// Σ of their signs, +1 positive, −1 negative.
+    sign: i8,
 }
 
 /// What the face neighbours of a coefficient say.
@@ -359,12 +377,14 @@ impl State {
                 grid: Vec::new(),
                 ext: [0; 3],
                 level: 0,
+                cut: Vec::new(),
             },
             known: vec![0; n],
             sig: vec![0; n],
             kids: vec![0; n],
             kid_sign: vec![0; n],
             split: vec![0; n],
+            around: vec![Around::default(); n],
             ctx: vec![Context::INIT; CONTEXTS],
             w: weights.to_vec(),
         }
@@ -412,11 +432,24 @@ impl State {
             }
         }
         lifting::inverse_block(&mut grid, &t.layout, level);
+        let mut cut = std::mem::take(&mut self.pred.cut);
+        if cut.is_empty() {
+            let s2 = (self.pred.scale as u128).pow(2);
+            cut = t
+                .rad2
+                .iter()
+                .map(|&r2| {
+                    let r = 64 * r2 as u128 * s2;
+                    [isqrt(r), isqrt(4 * r)].map(|a| a.min(u64::MAX as u128) as u64)
+                })
+                .collect();
+        }
         self.pred = Prediction {
             scale: self.pred.scale,
             grid,
             ext: e,
             level,
+            cut,
         };
     }
 
@@ -448,16 +481,11 @@ impl State {
                 sum += p.grid[row + tx[0]] as i64 + p.grid[row + tx[1]] as i64;
             }
         }
-        // |V(centre)| ≤ r·s  ⇔  sum² ≤ 64·r²·s², sum being 8·V(centre).
-        let a2 = (sum.unsigned_abs() as u128).pow(2);
-        let r = 64 * t.rad2[j] as u128 * (p.scale as u128).pow(2);
-        if a2 <= r {
-            0
-        } else if a2 > 4 * r {
-            2
-        } else {
-            1
-        }
+        // |V(centre)| ≤ r·s  ⇔  sum² ≤ 64·r²·s²  ⇔  |sum| ≤ isqrt(64·r²·s²), sum being
+        // 8·V(centre).
+        let a = sum.unsigned_abs();
+        let [c0, c1] = p.cut[j];
+        (a > c0) as usize + (a > c1) as usize
     }
 
     #[inline]
@@ -471,10 +499,29 @@ impl State {
         self.known[i] = ((neg as u8) << 7) | (plane + 1);
         self.sig[i] = plane + 1;
         let p = t.parent[i];
+        let sign = if neg { -1 } else { 1 };
         if p != NONE {
             let p = p as usize;
             self.kids[p] = self.kids[p].saturating_add(1);
-            self.kid_sign[p] = self.kid_sign[p].saturating_add(if neg { -1 } else { 1 });
+            self.kid_sign[p] = self.kid_sign[p].saturating_add(sign);
+        }
+        let mask = t.nbr[i];
+        let offs = [1, t.dims[0], t.dims[0] * t.dims[1]];
+        for (a, &off) in offs.iter().enumerate() {
+            for side in 0..2 {
+                if mask & (1 << (2 * a + side)) == 0 {
+                    continue;
+                }
+                let k = if side == 0 { i - off } else { i + off };
+                let r = &mut self.around[k];
+                if r.tag != plane + 1 {
+                    r.tag = plane + 1;
+                    r.recent = 0;
+                }
+                r.count += 1;
+                r.recent += 1;
+                r.sign += sign;
+            }
         }
     }
 
@@ -501,30 +548,14 @@ impl State {
 
     /// The significant ones of the six face neighbours of `i` within its band.
     #[inline]
-    fn near(&self, t: &Tree, i: usize, plane: u8) -> Near {
-        let mask = t.nbr[i];
-        let offs = [1, t.dims[0], t.dims[0] * t.dims[1]];
-        let mut r = Near {
-            count: 0,
-            score: 0,
-            sign: 0,
-        };
-        for (a, &off) in offs.iter().enumerate() {
-            for side in 0..2 {
-                if mask & (1 << (2 * a + side)) == 0 {
-                    continue;
-                }
-                let k = if side == 0 { i - off } else { i + off };
-                let s = self.sig[k];
-                if s == 0 {
-                    continue;
-                }
-                r.count += 1;
-                r.score += if s > plane + 1 { 2 } else { 1 };
-                r.sign += if self.known[k] & 0x80 != 0 { -1 } else { 1 };
-            }
+    fn near(&self, i: usize, plane: u8) -> Near {
+        let r = self.around[i];
+        let recent = if r.tag == plane + 1 { r.recent } else { 0 };
+        Near {
+            count: r.count as usize,
+            score: 2 * r.count as usize - recent as usize,
+            sign: r.sign as i32,
         }
-        r
     }
 
     #[inline]
@@ -551,14 +582,14 @@ impl State {
             self.age(p as usize, plane)
         };
         let k = (self.kids[i] as usize).min(2);
-        let q = Self::score6(self.near(t, i, plane).score);
+        let q = Self::score6(self.near(i, plane).score);
         LIP + (((class * 4 + ps) * 3 + k) * 6 + q) * 3 + self.far(t, i)
     }
 
     #[inline]
     fn offspring_ctx(&self, t: &Tree, c: usize, root_age: usize, sigs: usize, plane: u8) -> usize {
         let fine = (t.band[c] >= 3) as usize;
-        let q = Self::score6(self.near(t, c, plane).score);
+        let q = Self::score6(self.near(c, plane).score);
         OFFSPRING + (((fine * 4 + root_age) * 4 + sigs) * 6 + q) * 3 + self.far(t, c)
     }
 
@@ -584,7 +615,7 @@ impl State {
     fn set_ctx(&self, t: &Tree, i: usize, type_b: bool, plane: u8) -> usize {
         let coarse = (t.band[i] >= if type_b { 9 } else { 6 }) as usize;
         let age = self.age(i, plane).min(2);
-        let nc = self.near(t, i, plane).count;
+        let nc = self.near(i, plane).count;
         if type_b {
             let k = match self.kids[i] {
                 0 => 0,
@@ -613,7 +644,7 @@ impl State {
         } else {
             1 + (self.known[p as usize] >> 7) as usize
         };
-        let nr = self.near(t, i, 0);
+        let nr = self.near(i, 0);
         let neg = (nr.count as i32 - nr.sign) / 2;
         let pos = nr.count as i32 - neg;
         let ns = (pos.min(2) * 3 + neg.min(2)) as usize;
@@ -661,6 +692,18 @@ impl State {
 #[inline]
 fn bits(v: u32) -> u8 {
     (32 - v.leading_zeros()) as u8
+}
+
+/// `⌊√v⌋`.
+fn isqrt(v: u128) -> u128 {
+    let mut x = (v as f64).sqrt() as u128;
+    while x * x > v {
+        x -= 1;
+    }
+    while (x + 1) * (x + 1) <= v {
+        x += 1;
+    }
+    x
 }
 
 /// The lists of SPIHT, flat.
@@ -976,13 +1019,15 @@ impl<S: Source> Dec<'_, S> {
         Some(())
     }
 
-    /// Midpoint reconstruction of what is known (exact when every plane is known).
+    /// Midpoint reconstruction of what is known (exact when every plane is known): only the
+    /// significant coefficients (the LSP) are non-zero.
     fn reconstruct(&self) -> Vec<i32> {
-        let (st, t, mag) = (&self.st, self.t, &self.mag);
-        (0..t.len())
-            .into_par_iter()
-            .map(|i| st.value(t, i, mag[i]))
-            .collect()
+        let mut out = vec![0; self.t.len()];
+        for &i in &self.l.lsp {
+            let i = i as usize;
+            out[i] = self.st.value(self.t, i, self.mag[i]);
+        }
+        out
     }
 }
 
