@@ -435,7 +435,7 @@ impl Decoder {
         Ok(Decoded {
             volume: Volume {
                 grid,
-                data: quantize::dequantize(&coarse, h.quant_step),
+                data: quantize::dequantize_into(coarse, h.quant_step),
             },
             bytes_used: self.read.payload_offset + d.bytes_used,
             passes_complete: d.passes_complete,

@@ -35,8 +35,6 @@ use crate::wavelet::{lifting, Layout};
 use crate::{Error, Result};
 use rayon::prelude::*;
 
-const NONE: u32 = u32::MAX;
-
 const TYPE_B: u32 = 1 << 31;
 
 // Context indices (every context starts at `Context::INIT`). Significance and set decisions
@@ -119,8 +117,6 @@ pub(crate) struct Tree {
     nb: usize,
     /// Band of each coefficient: subband index, or `nb` for the low-pass block.
     band: Vec<u8>,
-    /// Parent index of each coefficient, or `NONE`.
-    parent: Vec<u32>,
     /// Face neighbours inside the same band: bit `2a` the one at −1 along axis `a`, bit
     /// `2a + 1` the one at +1.
     nbr: Vec<u8>,
@@ -170,7 +166,6 @@ impl Tree {
             },
             nb,
             band: vec![nb as u8; n],
-            parent: vec![NONE; n],
             nbr: vec![0; n],
             layout: layout.clone(),
             shift: (0..nb)
@@ -197,24 +192,20 @@ impl Tree {
         [x as usize, (row % ny) as usize, (row / ny) as usize]
     }
 
-    /// Band, parent and in-band face neighbours of every coefficient, row segment by row
-    /// segment, the planes in parallel.
+    /// Band and in-band face neighbours of every coefficient, row segment by row segment,
+    /// the planes in parallel.
     fn fill_rows(&mut self) {
         let [dx, dy, _] = self.dims;
         let nb = self.nb;
-        // Every band with its index and, for subbands j < nb − 3, the parent band.
-        let mut all: Vec<(u8, Band, Option<Band>)> = (0..nb)
-            .map(|j| (j as u8, self.bands[j], self.bands.get(j + 3).copied()))
-            .collect();
-        all.push((nb as u8, self.low, None));
+        let mut all: Vec<(u8, Band)> = (0..nb).map(|j| (j as u8, self.bands[j])).collect();
+        all.push((nb as u8, self.low));
         let plane = dx * dy;
         self.band
             .par_chunks_mut(plane)
-            .zip(self.parent.par_chunks_mut(plane))
             .zip(self.nbr.par_chunks_mut(plane))
             .enumerate()
-            .for_each(|(z, ((band, parent), nbr))| {
-                for &(j, b, up) in &all {
+            .for_each(|(z, (band, nbr))| {
+                for &(j, b) in &all {
                     let Some(pz) = z.checked_sub(b.start[2]).filter(|&p| p < b.size[2]) else {
                         continue;
                     };
@@ -231,14 +222,6 @@ impl Tree {
                         m.fill(yz | 3);
                         m[0] &= !1;
                         m[sx - 1] &= !2;
-                        if let Some(u) = up {
-                            let q = [(py / 2).min(u.size[1] - 1), (pz / 2).min(u.size[2] - 1)];
-                            let base =
-                                u.start[0] + dx * (u.start[1] + q[0] + dy * (u.start[2] + q[1]));
-                            for (px, v) in parent[row.clone()].iter_mut().enumerate() {
-                                *v = (base + (px / 2).min(u.size[0] - 1)) as u32;
-                            }
-                        }
                     }
                 }
             });
@@ -246,6 +229,17 @@ impl Tree {
 
     pub(crate) fn len(&self) -> usize {
         self.band.len()
+    }
+
+    /// The parent of coefficient `i` (follows `Layout::parent`): for subbands `j < nb − 3`
+    /// the coefficient at half its position in subband `j + 3`, clamped to that subband.
+    #[inline]
+    fn parent(&self, i: usize) -> Option<usize> {
+        let j = self.band[i] as usize;
+        let up = *self.bands.get(j + 3)?;
+        let (g, start) = (self.coords(i), self.bands[j].start);
+        let p = |a: usize| up.start[a] + ((g[a] - start[a]) / 2).min(up.size[a] - 1);
+        Some(p(0) + self.dims[0] * (p(1) + self.dims[1] * p(2)))
     }
 
     #[inline]
@@ -498,10 +492,8 @@ impl State {
     fn mark(&mut self, t: &Tree, i: usize, neg: bool, plane: u8) {
         self.known[i] = ((neg as u8) << 7) | (plane + 1);
         self.sig[i] = plane + 1;
-        let p = t.parent[i];
         let sign = if neg { -1 } else { 1 };
-        if p != NONE {
-            let p = p as usize;
+        if let Some(p) = t.parent(i) {
             self.kids[p] = self.kids[p].saturating_add(1);
             self.kid_sign[p] = self.kid_sign[p].saturating_add(sign);
         }
@@ -566,21 +558,17 @@ impl State {
     #[inline]
     fn lip_ctx(&self, t: &Tree, i: usize, plane: u8) -> usize {
         let b = t.band[i] as usize;
-        let p = t.parent[i];
+        let p = t.parent(i);
         let class = if b == t.nb {
             0
-        } else if p == NONE {
+        } else if p.is_none() {
             1
         } else if b < 3 {
             2
         } else {
             3
         };
-        let ps = if p == NONE {
-            0
-        } else {
-            self.age(p as usize, plane)
-        };
+        let ps = p.map_or(0, |p| self.age(p, plane));
         let k = (self.kids[i] as usize).min(2);
         let q = Self::score6(self.near(i, plane).score);
         LIP + (((class * 4 + ps) * 3 + k) * 6 + q) * 3 + self.far(t, i)
@@ -627,8 +615,7 @@ impl State {
                 + ((((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k) * 5 + ns.min(4)) * 3
                 + self.far(t, i)
         } else {
-            let p = t.parent[i];
-            let pp = (p != NONE && self.sig[p as usize] != 0) as usize;
+            let pp = t.parent(i).is_some_and(|p| self.sig[p] != 0) as usize;
             let ns = self.near_split(t, i, 1);
             SET_A
                 + ((((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp) * 5 + ns.min(4)) * 3
@@ -638,11 +625,9 @@ impl State {
 
     #[inline]
     fn sign_ctx(&self, t: &Tree, i: usize) -> usize {
-        let p = t.parent[i];
-        let ps = if p == NONE || self.known[p as usize] == 0 {
-            0
-        } else {
-            1 + (self.known[p as usize] >> 7) as usize
+        let ps = match t.parent(i).map(|p| self.known[p]) {
+            None | Some(0) => 0,
+            Some(k) => 1 + (k >> 7) as usize,
         };
         let nr = self.near(i, 0);
         let neg = (nr.count as i32 - nr.sign) / 2;
@@ -1113,10 +1098,10 @@ mod tests {
                             let i = t.index(b.start, [x, y, z]);
                             assert_eq!(t.band[i] as usize, j);
                             match l.parent(j, [x, y, z]) {
-                                None => assert_eq!(t.parent[i], NONE),
+                                None => assert_eq!(t.parent(i), None),
                                 Some(p) => assert_eq!(
-                                    t.parent[i] as usize,
-                                    t.index(l.subband(j + 3).start, p)
+                                    t.parent(i),
+                                    Some(t.index(l.subband(j + 3).start, p))
                                 ),
                             }
                             let Some(r) = l.children(j, [x, y, z]) else {
@@ -1132,7 +1117,7 @@ mod tests {
                                         let p = [r.start[0] + cx, r.start[1] + cy, r.start[2] + cz];
                                         let c = t.index(kb, p);
                                         assert_eq!(kids[k] as usize, c);
-                                        assert_eq!(t.parent[c] as usize, i);
+                                        assert_eq!(t.parent(c), Some(i));
                                         seen[c] += 1;
                                         k += 1;
                                     }

@@ -80,6 +80,11 @@ pub fn dequantize(c: &[i32], q: f64) -> Vec<f32> {
     c.par_iter().map(|&v| (v as f64 * q) as f32).collect()
 }
 
+/// [`dequantize`] in the buffer of `c` (no second volume in memory).
+pub fn dequantize_into(c: Vec<i32>, q: f64) -> Vec<f32> {
+    c.into_iter().map(|v| (v as f64 * q) as f32).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
