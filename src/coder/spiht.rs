@@ -107,9 +107,28 @@ struct Band {
     size: [usize; 3],
 }
 
-/// The hierarchy of a layout, flattened: band and parent of every coefficient.
+/// Division of 32-bit numbers by a fixed divisor `d > 0`: `⌊n·⌈2^64/d⌉ / 2^64⌋ = ⌊n/d⌋`
+/// for every 32-bit `n`.
+#[derive(Clone, Copy)]
+struct Reciprocal(u128);
+
+impl Reciprocal {
+    fn new(d: u32) -> Reciprocal {
+        Reciprocal((1u128 << 64).div_ceil(d.max(1) as u128))
+    }
+
+    #[inline]
+    fn div(self, n: u32) -> u32 {
+        ((self.0 * n as u128) >> 64) as u32
+    }
+}
+
+/// The hierarchy of a layout, flattened: band and in-band neighbours of every coefficient.
 pub(crate) struct Tree {
     dims: [usize; 3],
+    /// Division by `dims[0]` and by `dims[1]`.
+    per_row: Reciprocal,
+    per_plane: Reciprocal,
     /// Subbands `0..nb`.
     bands: Vec<Band>,
     /// The low-pass block.
@@ -159,6 +178,8 @@ impl Tree {
         let lp = layout.lowpass();
         let mut tree = Tree {
             dims,
+            per_row: Reciprocal::new(dims[0] as u32),
+            per_plane: Reciprocal::new(dims[1] as u32),
             bands,
             low: Band {
                 start: lp.start,
@@ -184,12 +205,16 @@ impl Tree {
         Ok(tree)
     }
 
-    /// Position of coefficient `i` (32-bit division: indices are below 2^31).
+    /// Position of coefficient `i` (indices are below 2^31; the divisions by the row and
+    /// plane extents are multiplications by their reciprocals, [`Reciprocal`]).
     #[inline]
     fn coords(&self, i: usize) -> [usize; 3] {
-        let (i, nx, ny) = (i as u32, self.dims[0] as u32, self.dims[1] as u32);
-        let (row, x) = (i / nx, i % nx);
-        [x as usize, (row % ny) as usize, (row / ny) as usize]
+        let i = i as u32;
+        let row = self.per_row.div(i);
+        let z = self.per_plane.div(row);
+        let x = i - row * self.dims[0] as u32;
+        let y = row - z * self.dims[1] as u32;
+        [x as usize, y as usize, z as usize]
     }
 
     /// Band and in-band face neighbours of every coefficient, row segment by row segment,
@@ -1082,6 +1107,23 @@ mod tests {
     }
 
     use super::*;
+
+    #[test]
+    fn reciprocal_divides_exactly() {
+        let mut n = 0x9E37_79B9u32;
+        for d in (1..3000u32).chain([65_535, 65_536, 1 << 20, (1 << 31) - 1, u32::MAX]) {
+            let r = Reciprocal::new(d);
+            for m in [0, 1, d - 1, d, d.wrapping_add(1), u32::MAX, u32::MAX - 1] {
+                assert_eq!(r.div(m), m / d, "{m} / {d}");
+            }
+            for _ in 0..50 {
+                n ^= n << 13;
+                n ^= n >> 17;
+                n ^= n << 5;
+                assert_eq!(r.div(n), n / d, "{n} / {d}");
+            }
+        }
+    }
 
     #[test]
     fn tree_matches_layout_children_and_parents() {

@@ -239,6 +239,22 @@ enum ReadFail {
     Bad { at: String, token: String },
 }
 
+/// A place in a PLY body: a line of an ASCII body or a byte offset in a binary one.
+#[derive(Clone, Copy)]
+enum At {
+    Line(usize),
+    Offset(usize),
+}
+
+impl std::fmt::Display for At {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            At::Line(l) => write!(f, "line {l}"),
+            At::Offset(p) => write!(f, "byte offset {p}"),
+        }
+    }
+}
+
 impl Body<'_> {
     fn remaining(&self) -> usize {
         match self {
@@ -247,10 +263,11 @@ impl Body<'_> {
         }
     }
 
-    fn at(&self) -> String {
+    /// Where the next value starts, for error messages (formatted only when one is made).
+    fn at(&self) -> At {
         match self {
-            Body::Ascii { line, .. } => format!("line {line}"),
-            Body::Binary { pos, .. } => format!("byte offset {pos}"),
+            Body::Ascii { line, .. } => At::Line(*line),
+            Body::Binary { pos, .. } => At::Offset(*pos),
         }
     }
 
