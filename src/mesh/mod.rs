@@ -2,6 +2,7 @@
 
 use crate::geometry::V3;
 use crate::{Error, Result};
+use rayon::prelude::*;
 
 /// An indexed triangle mesh.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -124,7 +125,7 @@ fn position_key(p: [f32; 3]) -> [u32; 3] {
 /// (sort-based, so the result does not depend on hashing).
 fn coincident_representatives(positions: &[[f32; 3]]) -> Vec<u32> {
     let mut order: Vec<u32> = (0..positions.len() as u32).collect();
-    order.sort_unstable_by_key(|&i| (position_key(positions[i as usize]), i));
+    order.par_sort_unstable_by_key(|&i| (position_key(positions[i as usize]), i));
     let mut rep = vec![0u32; positions.len()];
     let mut start = 0;
     while start < order.len() {

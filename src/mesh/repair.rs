@@ -6,6 +6,7 @@
 use super::Mesh;
 use crate::distance::winding::FastWinding;
 use crate::geometry::{cross, dot, norm, sub, widen, V3};
+use rayon::prelude::*;
 
 /// What [`repair`] changed.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -104,7 +105,7 @@ pub fn repair(mesh: &mut Mesh) -> RepairReport {
             edges.push((a.min(b), a.max(b), t as u32, a < b));
         }
     }
-    edges.sort_unstable();
+    edges.par_sort_unstable();
     // Links between triangles across manifold edges: (t, u, same direction).
     let mut adj_start = vec![0u32; nt + 1];
     let mut links: Vec<(u32, u32, bool)> = Vec::new();
@@ -128,7 +129,7 @@ pub fn repair(mesh: &mut Mesh) -> RepairReport {
         }
         i = j;
     }
-    links.sort_unstable();
+    links.par_sort_unstable();
     for &(t, _, _) in &links {
         adj_start[t as usize + 1] += 1;
     }
