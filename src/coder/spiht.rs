@@ -341,8 +341,11 @@ struct State {
     kid_sign: Vec<i8>,
     /// 1 once the coefficient's type-A set was found significant.
     split: Vec<u8>,
-    /// What the in-band face neighbours say, kept up to date by [`State::mark`].
-    around: Vec<Around>,
+    /// The significant in-band face neighbours, counted by [`State::mark`] as they become
+    /// significant: `[count, recent, tag, sign]`, `recent` of them at plane `tag − 1`,
+    /// `sign` the sum of their signs (+1 positive, −1 negative) as an `i8`. Plain bytes, so
+    /// the allocation starts zeroed without being written.
+    around: Vec<[u8; 4]>,
     /// The distance prediction of the current plane ([`State::predict`]).
     pred: Prediction,
     ctx: Vec<Context>,
@@ -362,19 +365,6 @@ struct Prediction {
     /// Per subband: the largest `A = |8·V(centre)|` of class 0 and of class ≤ 1 (the integer
     /// square roots of `64·r²·s²` and of four times that).
     cut: Vec<[u64; 2]>,
-}
-
-/// The significant in-band face neighbours of a coefficient, counted as they become
-/// significant.
-#[derive(Clone, Copy, Default)]
-struct Around {
-    /// Significant neighbours.
-    count: u8,
-    /// Of those, the ones that became significant at plane `tag − 1`.
-    recent: u8,
-    tag: u8,
-    /// Σ of their signs, +1 positive, −1 negative.
-    sign: i8,
 }
 
 /// What the face neighbours of a coefficient say.
@@ -403,7 +393,7 @@ impl State {
             kids: vec![0; n],
             kid_sign: vec![0; n],
             split: vec![0; n],
-            around: vec![Around::default(); n],
+            around: vec![[0; 4]; n],
             ctx: vec![Context::INIT; CONTEXTS],
             w: weights.to_vec(),
         }
@@ -530,14 +520,14 @@ impl State {
                     continue;
                 }
                 let k = if side == 0 { i - off } else { i + off };
-                let r = &mut self.around[k];
-                if r.tag != plane + 1 {
-                    r.tag = plane + 1;
-                    r.recent = 0;
+                let [count, recent, tag, sum] = &mut self.around[k];
+                if *tag != plane + 1 {
+                    *tag = plane + 1;
+                    *recent = 0;
                 }
-                r.count += 1;
-                r.recent += 1;
-                r.sign += sign;
+                *count += 1;
+                *recent += 1;
+                *sum = (*sum as i8 + sign) as u8;
             }
         }
     }
@@ -566,12 +556,12 @@ impl State {
     /// The significant ones of the six face neighbours of `i` within its band.
     #[inline]
     fn near(&self, i: usize, plane: u8) -> Near {
-        let r = self.around[i];
-        let recent = if r.tag == plane + 1 { r.recent } else { 0 };
+        let [count, recent, tag, sum] = self.around[i];
+        let recent = if tag == plane + 1 { recent } else { 0 };
         Near {
-            count: r.count as usize,
-            score: 2 * r.count as usize - recent as usize,
-            sign: r.sign as i32,
+            count: count as usize,
+            score: 2 * count as usize - recent as usize,
+            sign: sum as i8 as i32,
         }
     }
 
