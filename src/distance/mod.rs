@@ -333,7 +333,13 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
     stats.time_zero_set = t0.elapsed();
 
     let t1 = Instant::now();
-    stats.updates = propagate::propagate(&mut field);
+    // Only the paper's rule reads the signs that travel with closest points; the others sign
+    // every sample afterwards.
+    stats.updates = if signing == Signing::Paper {
+        propagate::propagate(&mut field)
+    } else {
+        propagate::propagate_closest(&mut field)
+    };
     stats.time_sweep = t1.elapsed();
     let mut winding_sign = false;
     match signing {
@@ -416,9 +422,7 @@ pub fn field_distance(
 
     let t1 = Instant::now();
     // Signs are known everywhere from the field; propagation only carries closest points.
-    let signs = field.sign.clone();
-    stats.updates = propagate::propagate(&mut field);
-    field.sign = signs;
+    stats.updates = propagate::propagate_closest(&mut field);
     stats.time_propagation = t1.elapsed();
     let outside_zero_set = (grid.len() - stats.zero_set).max(1);
     stats.updates_per_sample = stats.updates as f64 / outside_zero_set as f64;

@@ -30,7 +30,9 @@ pub fn for_each_neighbour(grid: &Grid, s: usize, mut f: impl FnMut(usize)) {
 
 /// Closest points (coordinates and squared distance), features and travelling signs of a run
 /// of samples, one array per component so that whole rows are compared at once. The sign is
-/// the one that travels with the closest point (0 for none; ambiguous samples carry 0).
+/// the one that travels with the closest point (0 for none; ambiguous samples carry 0). When
+/// signs are not carried (the caller signs every sample afterwards) `sign` is empty, in every
+/// run, and nothing reads or writes it.
 struct Rows<'a> {
     x: &'a mut [f32],
     y: &'a mut [f32],
@@ -63,7 +65,11 @@ impl<'a> Rows<'a> {
             z: &mut self.z[r.clone()],
             d2: &mut self.d2[r.clone()],
             feature: &mut self.feature[r.clone()],
-            sign: &mut self.sign[r],
+            sign: if self.sign.is_empty() {
+                &mut []
+            } else {
+                &mut self.sign[r]
+            },
         }
     }
 
@@ -74,7 +80,11 @@ impl<'a> Rows<'a> {
         let (za, zb) = self.z.split_at_mut(mid);
         let (da, db) = self.d2.split_at_mut(mid);
         let (fa, fb) = self.feature.split_at_mut(mid);
-        let (sa, sb) = self.sign.split_at_mut(mid);
+        let (sa, sb) = if self.sign.is_empty() {
+            (&mut [][..], &mut [][..])
+        } else {
+            self.sign.split_at_mut(mid)
+        };
         let a = Rows {
             x: xa,
             y: ya,
@@ -116,28 +126,6 @@ impl<'a> Rows<'a> {
             sign: self.sign,
         }
     }
-
-    /// Sample `t` at `q` tries the closest point of sample `s` of the same run.
-    #[inline(always)]
-    fn pull(&mut self, t: usize, q: [f32; 3], s: usize) -> u64 {
-        let (cx, cy, cz) = (self.x[s], self.y[s], self.z[s]);
-        let (dx, dy, dz) = (q[0] - cx, q[1] - cy, q[2] - cz);
-        let d2 = dx * dx + dy * dy + dz * dz;
-        if d2 < self.d2[t] {
-            self.x[t] = cx;
-            self.y[t] = cy;
-            self.z[t] = cz;
-            self.d2[t] = d2;
-            self.feature[t] = self.feature[s];
-            let g = self.sign[s];
-            if g != 0 {
-                self.sign[t] = g;
-            }
-            1
-        } else {
-            0
-        }
-    }
 }
 
 impl<'a> RowsRef<'a> {
@@ -147,7 +135,11 @@ impl<'a> RowsRef<'a> {
             y: &self.y[r.clone()],
             z: &self.z[r.clone()],
             feature: &self.feature[r.clone()],
-            sign: &self.sign[r],
+            sign: if self.sign.is_empty() {
+                &[]
+            } else {
+                &self.sign[r]
+            },
         }
     }
 }
@@ -156,27 +148,88 @@ impl<'a> RowsRef<'a> {
 /// `src`. Returns the updates.
 fn offer_row(dst: &mut Rows, src: RowsRef, qx: &[f32], qy: f32, qz: f32) -> u64 {
     let n = dst.len();
-    offer_kernel(
+    let signed = !dst.sign.is_empty();
+    let (g, ss): (&mut [i8], &[i8]) = if signed {
+        (&mut dst.sign[..n], &src.sign[..n])
+    } else {
+        (&mut [], &[])
+    };
+    let (x, y, z, d2, f) = (
         &mut dst.x[..n],
         &mut dst.y[..n],
         &mut dst.z[..n],
         &mut dst.d2[..n],
         &mut dst.feature[..n],
-        &mut dst.sign[..n],
-        [&src.x[..n], &src.y[..n], &src.z[..n]],
-        &src.feature[..n],
-        &src.sign[..n],
-        &qx[..n],
-        qy,
-        qz,
-    ) as u64
+    );
+    let s = [&src.x[..n], &src.y[..n], &src.z[..n]];
+    let (sf, qx) = (&src.feature[..n], &qx[..n]);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the kernels only use instructions this CPU has (AVX2, detected just above);
+        // they are the portable kernels compiled for it, with the same results (no fused
+        // multiply-add: every product and sum rounds as in the portable code).
+        return unsafe {
+            if signed {
+                offer_avx2::<true>(x, y, z, d2, f, g, s, sf, ss, qx, qy, qz)
+            } else {
+                offer_avx2::<false>(x, y, z, d2, f, g, s, sf, ss, qx, qy, qz)
+            }
+        } as u64;
+    }
+    (if signed {
+        offer_portable::<true>(x, y, z, d2, f, g, s, sf, ss, qx, qy, qz)
+    } else {
+        offer_portable::<false>(x, y, z, d2, f, g, s, sf, ss, qx, qy, qz)
+    }) as u64
+}
+
+/// [`offer_kernel`] for any x86-64 or other CPU.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn offer_portable<const SIGNS: bool>(
+    x: &mut [f32],
+    y: &mut [f32],
+    z: &mut [f32],
+    d2: &mut [f32],
+    f: &mut [u32],
+    g: &mut [i8],
+    s: [&[f32]; 3],
+    sf: &[u32],
+    ss: &[i8],
+    qx: &[f32],
+    qy: f32,
+    qz: f32,
+) -> u32 {
+    offer_kernel::<SIGNS>(x, y, z, d2, f, g, s, sf, ss, qx, qy, qz)
+}
+
+/// [`offer_kernel`] compiled for AVX2 (eight samples at once instead of four).
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx2")]
+unsafe fn offer_avx2<const SIGNS: bool>(
+    x: &mut [f32],
+    y: &mut [f32],
+    z: &mut [f32],
+    d2: &mut [f32],
+    f: &mut [u32],
+    g: &mut [i8],
+    s: [&[f32]; 3],
+    sf: &[u32],
+    ss: &[i8],
+    qx: &[f32],
+    qy: f32,
+    qz: f32,
+) -> u32 {
+    offer_kernel::<SIGNS>(x, y, z, d2, f, g, s, sf, ss, qx, qy, qz)
 }
 
 /// The body of [`offer_row`], branch-free and with every array a separate argument (so the
-/// compiler knows they do not overlap and compares whole rows at once).
+/// compiler knows they do not overlap and compares whole rows at once). `SIGNS`: carry the
+/// signs `g` from `ss` too (otherwise both are empty).
 #[allow(clippy::too_many_arguments)]
-#[inline(never)]
-fn offer_kernel(
+#[inline(always)]
+fn offer_kernel<const SIGNS: bool>(
     x: &mut [f32],
     y: &mut [f32],
     z: &mut [f32],
@@ -191,28 +244,37 @@ fn offer_kernel(
     qz: f32,
 ) -> u32 {
     let n = d2.len();
-    let (x, y, z, f, g) = (
-        &mut x[..n],
-        &mut y[..n],
-        &mut z[..n],
-        &mut f[..n],
-        &mut g[..n],
-    );
-    let (sx, sy, sz, sf, ss, qx) = (&sx[..n], &sy[..n], &sz[..n], &sf[..n], &ss[..n], &qx[..n]);
+    let (x, y, z, f) = (&mut x[..n], &mut y[..n], &mut z[..n], &mut f[..n]);
+    let (sx, sy, sz, sf, qx) = (&sx[..n], &sy[..n], &sz[..n], &sf[..n], &qx[..n]);
     let blend = |m: u32, a: f32, b: f32| f32::from_bits((a.to_bits() & m) | (b.to_bits() & !m));
     let mut u = 0u32;
-    for i in 0..n {
-        let (dx, dy, dz) = (qx[i] - sx[i], qy - sy[i], qz - sz[i]);
-        let e = dx * dx + dy * dy + dz * dz;
-        let m = 0u32.wrapping_sub((e < d2[i]) as u32);
-        x[i] = blend(m, sx[i], x[i]);
-        y[i] = blend(m, sy[i], y[i]);
-        z[i] = blend(m, sz[i], z[i]);
-        d2[i] = blend(m, e, d2[i]);
-        f[i] = (sf[i] & m) | (f[i] & !m);
-        let ms = m as i8 & -((ss[i] != 0) as i8);
-        g[i] = (ss[i] & ms) | (g[i] & !ms);
-        u += m & 1;
+    if SIGNS {
+        let (g, ss) = (&mut g[..n], &ss[..n]);
+        for i in 0..n {
+            let (dx, dy, dz) = (qx[i] - sx[i], qy - sy[i], qz - sz[i]);
+            let e = dx * dx + dy * dy + dz * dz;
+            let m = 0u32.wrapping_sub((e < d2[i]) as u32);
+            x[i] = blend(m, sx[i], x[i]);
+            y[i] = blend(m, sy[i], y[i]);
+            z[i] = blend(m, sz[i], z[i]);
+            d2[i] = blend(m, e, d2[i]);
+            f[i] = (sf[i] & m) | (f[i] & !m);
+            let ms = m as i8 & -((ss[i] != 0) as i8);
+            g[i] = (ss[i] & ms) | (g[i] & !ms);
+            u += m & 1;
+        }
+    } else {
+        for i in 0..n {
+            let (dx, dy, dz) = (qx[i] - sx[i], qy - sy[i], qz - sz[i]);
+            let e = dx * dx + dy * dy + dz * dz;
+            let m = 0u32.wrapping_sub((e < d2[i]) as u32);
+            x[i] = blend(m, sx[i], x[i]);
+            y[i] = blend(m, sy[i], y[i]);
+            z[i] = blend(m, sz[i], z[i]);
+            d2[i] = blend(m, e, d2[i]);
+            f[i] = (sf[i] & m) | (f[i] & !m);
+            u += m & 1;
+        }
     }
     u
 }
@@ -229,6 +291,53 @@ fn offer_three(dst: &mut Rows, src: RowsRef, qx: &[f32], qy: f32, qz: f32) -> u6
         + offer_row(&mut dst.sub(0..n - 1), src.sub(1..n), &qx[..n - 1], qy, qz)
 }
 
+/// The x sweeps of one row (samples at `qx`, `qy`, `qz`): forward, each sample trying the
+/// closest point of the one before it, then backward, each trying the one after it (paper
+/// IV.A's x-neighbours). The closest point just passed on stays in registers rather than
+/// being read back. `SIGNS`: carry signs too (otherwise `p.sign` is empty). Returns the
+/// updates.
+fn along_x<const SIGNS: bool>(p: &mut Rows, qx: &[f32], qy: f32, qz: f32) -> u64 {
+    let n = p.len();
+    let (x, y, z, d2, f) = (
+        &mut p.x[..n],
+        &mut p.y[..n],
+        &mut p.z[..n],
+        &mut p.d2[..n],
+        &mut p.feature[..n],
+    );
+    let g: &mut [i8] = if SIGNS { &mut p.sign[..n] } else { &mut [] };
+    let qx = &qx[..n];
+    let mut u = 0;
+    let mut c = ([x[0], y[0], z[0]], f[0], if SIGNS { g[0] } else { 0 });
+    // Sample `i` tries the carried closest point `c`; afterwards `c` is sample `i`'s own.
+    let mut step = |i: usize, c: &mut ([f32; 3], u32, i8)| {
+        let (dx, dy, dz) = (qx[i] - c.0[0], qy - c.0[1], qz - c.0[2]);
+        let e = dx * dx + dy * dy + dz * dz;
+        if e < d2[i] {
+            (x[i], y[i], z[i]) = (c.0[0], c.0[1], c.0[2]);
+            d2[i] = e;
+            f[i] = c.1;
+            if SIGNS {
+                if c.2 != 0 {
+                    g[i] = c.2;
+                } else {
+                    c.2 = g[i];
+                }
+            }
+            u += 1;
+        } else {
+            *c = ([x[i], y[i], z[i]], f[i], if SIGNS { g[i] } else { 0 });
+        }
+    };
+    for i in 1..n {
+        step(i, &mut c);
+    }
+    for i in (0..n - 1).rev() {
+        step(i, &mut c);
+    }
+    u
+}
+
 /// Sample positions along each axis.
 struct Axes {
     x: Vec<f32>,
@@ -243,15 +352,11 @@ fn sweep_plane(p: &mut Rows, ax: &Axes, nx: usize, ny: usize, k: usize) -> u64 {
     let z = ax.z[k];
     let mut u = 0;
     let along_x = |p: &mut Rows, j: usize| {
-        let y = ax.y[j];
-        let mut u = 0;
-        for i in 1..nx {
-            u += p.pull(i, [ax.x[i], y, z], i - 1);
+        if p.sign.is_empty() {
+            along_x::<false>(p, &ax.x, ax.y[j], z)
+        } else {
+            along_x::<true>(p, &ax.x, ax.y[j], z)
         }
-        for i in (0..nx - 1).rev() {
-            u += p.pull(i, [ax.x[i], y, z], i + 1);
-        }
-        u
     };
     for j in 0..ny {
         let mut two = p.sub(j.saturating_sub(1) * nx..(j + 1) * nx);
@@ -322,7 +427,11 @@ impl PlaneCopy {
             y: rows.y[r.clone()].to_vec(),
             z: rows.z[r.clone()].to_vec(),
             feature: rows.feature[r.clone()].to_vec(),
-            sign: rows.sign[r].to_vec(),
+            sign: if rows.sign.is_empty() {
+                Vec::new()
+            } else {
+                rows.sign[r].to_vec()
+            },
         }
     }
 
@@ -341,27 +450,18 @@ impl PlaneCopy {
 fn step_plane(cur: Rows, src: RowsRef, ax: &Axes, nx: usize, ny: usize, k: usize) -> u64 {
     let rows_per_task = ny.div_ceil(4).max(1);
     let chunk = nx * rows_per_task;
-    (
-        cur.x.par_chunks_mut(chunk),
-        cur.y.par_chunks_mut(chunk),
-        cur.z.par_chunks_mut(chunk),
-        cur.d2.par_chunks_mut(chunk),
-        cur.feature.par_chunks_mut(chunk),
-        cur.sign.par_chunks_mut(chunk),
-    )
+    let mut parts = Vec::with_capacity(4);
+    let mut rest = cur;
+    while rest.len() > chunk {
+        let (a, b) = rest.split_mut(chunk);
+        parts.push(a);
+        rest = b;
+    }
+    parts.push(rest);
+    parts
         .into_par_iter()
         .enumerate()
-        .map(|(c, (x, y, z, d2, feature, sign))| {
-            let mut p = Rows {
-                x,
-                y,
-                z,
-                d2,
-                feature,
-                sign,
-            };
-            step_z(&mut p, src, ax, nx, ny, c * rows_per_task, k)
-        })
+        .map(|(c, mut p)| step_z(&mut p, src, ax, nx, ny, c * rows_per_task, k))
         .sum()
 }
 
@@ -410,6 +510,18 @@ fn pass(
 /// neighbouring half's boundary plane. The two halves run on two threads; the result does
 /// not depend on the thread count. Returns the number of closest-point updates.
 pub fn propagate(field: &mut Field) -> u64 {
+    sweep(field, true)
+}
+
+/// [`propagate`] for closest points only: `field.sign` and `field.amb` are left as they are,
+/// for callers that sign every sample afterwards. Closest points, distances, features and
+/// the update count are exactly [`propagate`]'s.
+pub fn propagate_closest(field: &mut Field) -> u64 {
+    sweep(field, false)
+}
+
+/// [`propagate`], carrying signs or not.
+fn sweep(field: &mut Field, signs: bool) -> u64 {
     let grid = field.grid;
     let [nx, ny, nz] = grid.dims;
     if grid.is_empty() {
@@ -442,7 +554,7 @@ pub fn propagate(field: &mut Field) -> u64 {
         z: &mut z,
         d2: &mut field.d2,
         feature: &mut field.feature,
-        sign: &mut field.sign,
+        sign: if signs { &mut field.sign } else { &mut [] },
     };
     let plane = nx * ny;
     let m = nz / 2;
@@ -469,8 +581,10 @@ pub fn propagate(field: &mut Field) -> u64 {
             *c = [x[s], y[s], z[s]];
         }
     });
-    for (a, &s) in field.amb.iter_mut().zip(&field.sign) {
-        *a = *a && s == 0;
+    if signs {
+        for (a, &s) in field.amb.iter_mut().zip(&field.sign) {
+            *a = *a && s == 0;
+        }
     }
     updates
 }
