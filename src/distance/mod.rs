@@ -326,8 +326,12 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
     }
     let t0 = Instant::now();
     let method = signing.method().unwrap_or(SignMethod::Pseudonormal);
-    let signs = sign::SignRule::new(mesh, method);
-    let band = zero_set::initialise(mesh, &signs, &mut field);
+    // The sign rule (mostly sequential) is built while the zero set is found.
+    let (signs, band) = rayon::join(
+        || sign::SignRule::new(mesh, method),
+        || zero_set::closest_points(mesh, &mut field),
+    );
+    zero_set::sign(mesh, &signs, &mut field, &band);
     stats.zero_set = band.len();
     stats.ambiguous = field.amb.iter().filter(|&&a| a).count();
     stats.time_zero_set = t0.elapsed();

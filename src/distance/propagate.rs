@@ -307,33 +307,37 @@ fn along_x<const SIGNS: bool>(p: &mut Rows, qx: &[f32], qy: f32, qz: f32) -> u64
     );
     let g: &mut [i8] = if SIGNS { &mut p.sign[..n] } else { &mut [] };
     let qx = &qx[..n];
-    let mut u = 0;
     let mut c = ([x[0], y[0], z[0]], f[0], if SIGNS { g[0] } else { 0 });
     // Sample `i` tries the carried closest point `c`; afterwards `c` is sample `i`'s own.
-    let mut step = |i: usize, c: &mut ([f32; 3], u32, i8)| {
-        let (dx, dy, dz) = (qx[i] - c.0[0], qy - c.0[1], qz - c.0[2]);
-        let e = dx * dx + dy * dy + dz * dz;
-        if e < d2[i] {
-            (x[i], y[i], z[i]) = (c.0[0], c.0[1], c.0[2]);
-            d2[i] = e;
-            f[i] = c.1;
-            if SIGNS {
-                if c.2 != 0 {
-                    g[i] = c.2;
-                } else {
-                    c.2 = g[i];
+    macro_rules! step {
+        ($i:expr) => {{
+            let i = $i;
+            let (dx, dy, dz) = (qx[i] - c.0[0], qy - c.0[1], qz - c.0[2]);
+            let e = dx * dx + dy * dy + dz * dz;
+            if e < d2[i] {
+                (x[i], y[i], z[i]) = (c.0[0], c.0[1], c.0[2]);
+                d2[i] = e;
+                f[i] = c.1;
+                if SIGNS {
+                    if c.2 != 0 {
+                        g[i] = c.2;
+                    } else {
+                        c.2 = g[i];
+                    }
                 }
+                1
+            } else {
+                c = ([x[i], y[i], z[i]], f[i], if SIGNS { g[i] } else { 0 });
+                0
             }
-            u += 1;
-        } else {
-            *c = ([x[i], y[i], z[i]], f[i], if SIGNS { g[i] } else { 0 });
-        }
-    };
+        }};
+    }
+    let mut u = 0;
     for i in 1..n {
-        step(i, &mut c);
+        u += step!(i);
     }
     for i in (0..n - 1).rev() {
-        step(i, &mut c);
+        u += step!(i);
     }
     u
 }

@@ -2,6 +2,7 @@
 
 use crate::geometry::{dot, normalize, sub, triangle_normal, widen, Feature, V3};
 use crate::Mesh;
+use rayon::prelude::*;
 
 /// How the inside/outside sign of a zero-set sample is chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -62,6 +63,7 @@ impl SignRule {
         let corner = |t: usize, k: usize| widen(mesh.positions[tris[t][k] as usize]);
 
         let face_normal: Vec<V3> = (0..tris.len())
+            .into_par_iter()
             .map(|t| normalize(triangle_normal(corner(t, 0), corner(t, 1), corner(t, 2))))
             .collect();
 
@@ -74,7 +76,8 @@ impl SignRule {
                 keys.push((a.min(b), a.max(b), (3 * t + k) as u32));
             }
         }
-        keys.sort_unstable();
+        // The keys are distinct, so any sort gives this one order.
+        keys.par_sort_unstable();
         let mut edge_of = vec![0u32; 3 * tris.len()];
         let mut edge_start = vec![0u32];
         let mut edge_faces = Vec::with_capacity(keys.len());
@@ -109,22 +112,29 @@ impl SignRule {
         }
 
         let edge_pn = (0..edge_start.len() - 1)
+            .into_par_iter()
             .map(|e| {
                 let fs = &edge_faces[edge_start[e] as usize..edge_start[e + 1] as usize];
                 fs.iter()
                     .fold([0.0; 3], |acc, &f| add3(acc, face_normal[f as usize]))
             })
             .collect();
-        let mut vert_pn = vec![[0.0; 3]; nw];
-        for (t, tri) in tris.iter().enumerate() {
-            for k in 0..3 {
+        // Each corner's angle-weighted normal in parallel, then the sums in corner order.
+        let weighted: Vec<V3> = (0..3 * tris.len())
+            .into_par_iter()
+            .map(|c| {
+                let (t, k) = (c / 3, c % 3);
                 let p = corner(t, k);
                 let u = normalize(sub(corner(t, (k + 1) % 3), p));
                 let v = normalize(sub(corner(t, (k + 2) % 3), p));
                 let angle = dot(u, v).clamp(-1.0, 1.0).acos();
-                let w = weld[tri[k] as usize] as usize;
-                vert_pn[w] = add3(vert_pn[w], scale3(face_normal[t], angle));
-            }
+                scale3(face_normal[t], angle)
+            })
+            .collect();
+        let mut vert_pn = vec![[0.0; 3]; nw];
+        for (c, n) in weighted.into_iter().enumerate() {
+            let w = weld[tris[c / 3][c % 3] as usize] as usize;
+            vert_pn[w] = add3(vert_pn[w], n);
         }
         SignRule {
             method,
@@ -221,7 +231,6 @@ impl SignRule {
     /// Signs the zero-set samples `band` from the pseudonormal of the feature their final
     /// closest point lies on: exact wherever that closest point is the true one.
     pub fn sign_from_features(&self, mesh: &Mesh, field: &mut super::Field, band: &[u32]) {
-        use rayon::prelude::*;
         let grid = field.grid;
         let [nx, ny, _] = grid.dims;
         let (cp, feature) = (&field.cp, &field.feature);
@@ -257,7 +266,8 @@ fn scale3(a: V3, s: f64) -> V3 {
 pub fn weld_vertices(positions: &[[f32; 3]]) -> Vec<u32> {
     let key = |p: &[f32; 3]| p.map(|c| if c == 0.0 { 0u32 } else { c.to_bits() });
     let mut order: Vec<u32> = (0..positions.len() as u32).collect();
-    order.sort_unstable_by_key(|&i| (key(&positions[i as usize]), i));
+    // The keys are distinct (they end in the index), so any sort gives this one order.
+    order.par_sort_unstable_by_key(|&i| (key(&positions[i as usize]), i));
     let mut weld = vec![0u32; positions.len()];
     let mut next = 0u32;
     for (n, &i) in order.iter().enumerate() {

@@ -18,6 +18,15 @@ const SLAB: usize = 4;
 /// its part of the field and visits its triangles in increasing order, so the result is the
 /// sequential one whatever the thread count.
 pub fn initialise(mesh: &Mesh, rule: &SignRule, field: &mut Field) -> Vec<u32> {
+    let zero = closest_points(mesh, field);
+    sign(mesh, rule, field, &zero);
+    zero
+}
+
+/// The first half of [`initialise`] (paper IV.C): closest points, distances and features of
+/// the zero set, without signs (so that the sign rule can be built meanwhile). Returns the
+/// zero-set samples in increasing index order.
+pub fn closest_points(mesh: &Mesh, field: &mut Field) -> Vec<u32> {
     let grid = field.grid;
     let band2 = 3.0 * grid.h * grid.h;
     let [nx, ny, nz] = grid.dims;
@@ -71,12 +80,10 @@ pub fn initialise(mesh: &Mesh, rule: &SignRule, field: &mut Field) -> Vec<u32> {
         field.d2.par_chunks_mut(chunk),
         field.cp.par_chunks_mut(chunk),
         field.feature.par_chunks_mut(chunk),
-        field.sign.par_chunks_mut(chunk),
-        field.amb.par_chunks_mut(chunk),
     )
         .into_par_iter()
         .enumerate()
-        .map(|(slab, (d2s, cps, features, signs, ambs))| {
+        .map(|(slab, (d2s, cps, features))| {
             let k0 = slab * SLAB;
             let k1 = k0 + d2s.len() / plane; // exclusive
             let base = k0 * plane;
@@ -113,28 +120,37 @@ pub fn initialise(mesh: &Mesh, rule: &SignRule, field: &mut Field) -> Vec<u32> {
                     }
                 }
             }
-            // Signs from the final closest feature (recomputed exactly in f64).
-            let mut zero = Vec::new();
-            for (idx, _) in in_set.iter().enumerate().filter(|(_, &q)| q) {
-                let g = base + idx;
-                let s = grid.position(g % nx, (g / nx) % ny, g / plane);
-                let (t, _) = decode_feature(features[idx]);
-                let [a, b, c] = corners(t);
-                let (cp, feature) = closest_point_triangle(s, a, b, c);
-                match rule.sign(mesh, s, cp, t, feature) {
-                    Sign::Known(v) => {
-                        signs[idx] = v;
-                        ambs[idx] = false;
-                    }
-                    Sign::Ambiguous => {
-                        signs[idx] = 0;
-                        ambs[idx] = true;
-                    }
-                }
-                zero.push(g as u32);
-            }
-            zero
+            let zero = in_set.iter().enumerate().filter(|(_, &q)| q);
+            zero.map(|(idx, _)| (base + idx) as u32).collect()
         })
         .collect();
     parts.concat()
+}
+
+/// The second half of [`initialise`]: signs the zero-set samples `zero` by `rule` from the
+/// final closest feature (recomputed exactly in f64).
+pub fn sign(mesh: &Mesh, rule: &SignRule, field: &mut Field, zero: &[u32]) {
+    let grid = field.grid;
+    let [nx, ny, _] = grid.dims;
+    let plane = nx * ny;
+    let corners = |t: usize| mesh.triangles[t].map(|v| widen(mesh.positions[v as usize]));
+    let feature = &field.feature;
+    let signs: Vec<Sign> = zero
+        .par_iter()
+        .map(|&g| {
+            let g = g as usize;
+            let s = grid.position(g % nx, (g / nx) % ny, g / plane);
+            let (t, _) = decode_feature(feature[g]);
+            let [a, b, c] = corners(t);
+            let (cp, feature) = closest_point_triangle(s, a, b, c);
+            rule.sign(mesh, s, cp, t, feature)
+        })
+        .collect();
+    for (&g, v) in zero.iter().zip(signs) {
+        let g = g as usize;
+        (field.sign[g], field.amb[g]) = match v {
+            Sign::Known(v) => (v, false),
+            Sign::Ambiguous => (0, true),
+        };
+    }
 }
