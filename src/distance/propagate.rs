@@ -295,8 +295,10 @@ fn offer_three(dst: &mut Rows, src: RowsRef, qx: &[f32], qy: f32, qz: f32) -> u6
 /// closest point of the one before it, then backward, each trying the one after it (paper
 /// IV.A's x-neighbours). The closest point just passed on stays in registers rather than
 /// being read back. `SIGNS`: carry signs too (otherwise `p.sign` is empty). Returns the
-/// updates.
-fn along_x<const SIGNS: bool>(p: &mut Rows, qx: &[f32], qy: f32, qz: f32) -> u64 {
+/// updates, and whether the row is settled: the backward sweep changed nothing, so sweeping
+/// the row again before anything else changes it would change nothing either (every sample
+/// would meet the very closest points it met in the forward sweep).
+fn along_x<const SIGNS: bool>(p: &mut Rows, qx: &[f32], qy: f32, qz: f32) -> (u64, bool) {
     let n = p.len();
     let (x, y, z, d2, f) = (
         &mut p.x[..n],
@@ -332,14 +334,15 @@ fn along_x<const SIGNS: bool>(p: &mut Rows, qx: &[f32], qy: f32, qz: f32) -> u64
             }
         }};
     }
-    let mut u = 0;
+    let mut forward = 0;
     for i in 1..n {
-        u += step!(i);
+        forward += step!(i);
     }
+    let mut backward = 0;
     for i in (0..n - 1).rev() {
-        u += step!(i);
+        backward += step!(i);
     }
-    u
+    (forward + backward, backward == 0)
 }
 
 /// Sample positions along each axis.
@@ -351,7 +354,9 @@ struct Axes {
 
 /// The in-plane sweeps of plane `k` (paper IV.A, reordered): rows in increasing y, each first
 /// trying the three samples of the row before it, then forward and backward along x; then the
-/// same in decreasing y. Returns the updates.
+/// same in decreasing y. A row whose x sweeps settled it ([`along_x`]) and that took nothing
+/// from the row after it is not swept along x again: that would change nothing. Returns the
+/// updates.
 fn sweep_plane(p: &mut Rows, ax: &Axes, nx: usize, ny: usize, k: usize) -> u64 {
     let z = ax.z[k];
     let mut u = 0;
@@ -362,24 +367,30 @@ fn sweep_plane(p: &mut Rows, ax: &Axes, nx: usize, ny: usize, k: usize) -> u64 {
             along_x::<true>(p, &ax.x, ax.y[j], z)
         }
     };
+    let mut settled = vec![false; ny];
     for j in 0..ny {
         let mut two = p.sub(j.saturating_sub(1) * nx..(j + 1) * nx);
-        if j > 0 {
+        let (n, done) = if j > 0 {
             let (src, mut dst) = two.split(nx);
             u += offer_three(&mut dst, src, &ax.x, ax.y[j], z);
-            u += along_x(&mut dst, j);
+            along_x(&mut dst, j)
         } else {
-            u += along_x(&mut two, j);
-        }
+            along_x(&mut two, j)
+        };
+        u += n;
+        settled[j] = done;
     }
     for j in (0..ny).rev() {
         let mut two = p.sub(j * nx..(j + 2).min(ny) * nx);
         if j + 1 < ny {
             let (src, mut dst) = two.split_high(nx);
-            u += offer_three(&mut dst, src, &ax.x, ax.y[j], z);
-            u += along_x(&mut dst, j);
-        } else {
-            u += along_x(&mut two, j);
+            let took = offer_three(&mut dst, src, &ax.x, ax.y[j], z);
+            u += took;
+            if took > 0 || !settled[j] {
+                u += along_x(&mut dst, j).0;
+            }
+        } else if !settled[j] {
+            u += along_x(&mut two, j).0;
         }
     }
     u
