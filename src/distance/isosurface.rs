@@ -141,7 +141,9 @@ pub fn initialise(
     for (&s, cp) in zero.iter().zip(cps) {
         let s = s as usize;
         let p = grid.position(s % nx, (s / nx) % ny, s / (nx * ny));
-        field.cp[s] = cp.map(|c| c as f32);
+        for (a, c) in cp.into_iter().enumerate() {
+            field.cp[a][s] = c as f32;
+        }
         field.d2[s] = dist2(p, cp) as f32;
         field.feature[s] = 0;
     }
@@ -327,7 +329,7 @@ mod tests {
             let c = 11.5;
             let mut worst: f64 = 0.0;
             for &s in &zero {
-                let cp = fld.cp[s as usize].map(|v| v as f64);
+                let cp = fld.closest(s as usize).map(|v| v as f64);
                 let r = dist2(cp, [c; 3]).sqrt();
                 worst = worst.max((r - 7.0).abs());
             }
@@ -351,7 +353,7 @@ mod tests {
         let bvh = crate::metric::Bvh::new(&mesh).unwrap();
         for &s in &zero {
             let s = s as usize;
-            let cp = fld.cp[s].map(|v| v as f64);
+            let cp = fld.closest(s).map(|v| v as f64);
             // The closest point is on the mesh and, within one cell of it (where every nearby
             // triangle's cells reach the sample, IV.C), as near as the mesh's own nearest point.
             let c = bvh.closest(cp);

@@ -23,13 +23,14 @@ pub use winding::FastWinding;
 
 /// Per-sample state shared by the zero set and the propagation.
 ///
-/// `cp` is the closest point found so far, `d2` its squared distance (`f32::MAX` before any),
+/// `cp` is the closest point found so far, one array per axis so that the sweeps compare whole
+/// rows at once (infinite before any), `d2` its squared distance (`f32::MAX` before any),
 /// `sign` is +1 outside, −1 inside, 0 unknown; `amb` marks the paper's ambiguous vertex samples,
 /// whose sign is not propagated.
 #[derive(Clone, Debug)]
 pub struct Field {
     pub grid: Grid,
-    pub cp: Vec<[f32; 3]>,
+    pub cp: [Vec<f32>; 3],
     pub d2: Vec<f32>,
     pub sign: Vec<i8>,
     pub amb: Vec<bool>,
@@ -38,8 +39,8 @@ pub struct Field {
 }
 
 /// Bytes of working memory per sample during the transform (for the memory check).
-/// (The field, the closest-point coordinates the sweeps compare row by row, the volume.)
-pub const BYTES_PER_SAMPLE: usize = 12 + 4 + 1 + 1 + 4 + 12 + 4;
+/// (The field, the volume.)
+pub const BYTES_PER_SAMPLE: usize = 12 + 4 + 1 + 1 + 4 + 4;
 
 impl Field {
     /// Every sample far (`d = max float`) and unsigned (paper IV.A, first line).
@@ -48,12 +49,17 @@ impl Field {
         let n = grid.len();
         Ok(Field {
             grid,
-            cp: vec![[0.0; 3]; n],
+            cp: [0; 3].map(|_| vec![f32::INFINITY; n]),
             d2: vec![f32::MAX; n],
             sign: vec![0; n],
             amb: vec![false; n],
             feature: vec![u32::MAX; n],
         })
+    }
+
+    /// The closest point of sample `s`.
+    pub fn closest(&self, s: usize) -> [f32; 3] {
+        [self.cp[0][s], self.cp[1][s], self.cp[2][s]]
     }
 
     /// The signed distances: `sign * sqrt(d2)`.

@@ -553,20 +553,12 @@ fn sweep(field: &mut Field, signs: bool) -> u64 {
         y: line(ny, 1),
         z: line(nz, 2),
     };
-    // Samples not reached yet offer a closest point at infinity, which nothing takes.
-    let axis = |a: usize| -> Vec<f32> {
-        field
-            .cp
-            .par_iter()
-            .zip(&field.d2)
-            .map(|(c, &d2)| if d2 == f32::MAX { f32::INFINITY } else { c[a] })
-            .collect()
-    };
-    let (mut x, mut y, mut z) = (axis(0), axis(1), axis(2));
+    // Samples not reached yet offer their closest point at infinity, which nothing takes.
+    let [x, y, z] = &mut field.cp;
     let all = Rows {
-        x: &mut x,
-        y: &mut y,
-        z: &mut z,
+        x,
+        y,
+        z,
         d2: &mut field.d2,
         feature: &mut field.feature,
         sign: if signs { &mut field.sign } else { &mut [] },
@@ -589,13 +581,8 @@ fn sweep(field: &mut Field, signs: bool) -> u64 {
         );
         a + b + c + d
     };
-    // Back into the field; a sample never reached (no zero set) keeps the origin as its
-    // placeholder closest point. An ambiguous sample stays so only if no sign reached it.
-    field.cp.par_iter_mut().enumerate().for_each(|(s, c)| {
-        if x[s].is_finite() {
-            *c = [x[s], y[s], z[s]];
-        }
-    });
+    // A sample never reached (no zero set) keeps its infinite closest point. An ambiguous
+    // sample stays so only if no sign reached it.
     if signs {
         for (a, &s) in field.amb.iter_mut().zip(&field.sign) {
             *a = *a && s == 0;

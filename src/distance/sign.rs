@@ -233,14 +233,14 @@ impl SignRule {
     pub fn sign_from_features(&self, mesh: &Mesh, field: &mut super::Field, band: &[u32]) {
         let grid = field.grid;
         let [nx, ny, _] = grid.dims;
-        let (cp, feature) = (&field.cp, &field.feature);
+        let fld = &*field;
         let signs: Vec<i8> = band
             .par_iter()
             .map(|&s| {
                 let s = s as usize;
                 let p = grid.position(s % nx, (s / nx) % ny, s / (nx * ny));
-                let (tri, f) = decode_feature(feature[s]);
-                let c = cp[s].map(|x| x as f64);
+                let (tri, f) = decode_feature(fld.feature[s]);
+                let c = fld.closest(s).map(|x| x as f64);
                 match self.sign(mesh, p, c, tri, f) {
                     Sign::Known(v) => v,
                     Sign::Ambiguous => 1,

@@ -76,14 +76,17 @@ pub fn closest_points(mesh: &Mesh, field: &mut Field) -> Vec<u32> {
 
     let plane = nx * ny;
     let chunk = plane * SLAB;
+    let [cx, cy, cz] = &mut field.cp;
     let parts: Vec<Vec<u32>> = (
         field.d2.par_chunks_mut(chunk),
-        field.cp.par_chunks_mut(chunk),
+        cx.par_chunks_mut(chunk),
+        cy.par_chunks_mut(chunk),
+        cz.par_chunks_mut(chunk),
         field.feature.par_chunks_mut(chunk),
     )
         .into_par_iter()
         .enumerate()
-        .map(|(slab, (d2s, cps, features))| {
+        .map(|(slab, (d2s, cxs, cys, czs, features))| {
             let k0 = slab * SLAB;
             let k1 = k0 + d2s.len() / plane; // exclusive
             let base = k0 * plane;
@@ -111,7 +114,8 @@ pub fn closest_points(mesh: &Mesh, field: &mut Field) -> Vec<u32> {
                             let d2 = dist2(s, cp);
                             let idx = grid.index(i, j, k) - base;
                             if d2 <= band2 && d2 < d2s[idx] as f64 {
-                                cps[idx] = cp.map(|x| x as f32);
+                                (cxs[idx], cys[idx], czs[idx]) =
+                                    (cp[0] as f32, cp[1] as f32, cp[2] as f32);
                                 d2s[idx] = d2 as f32;
                                 features[idx] = feature_code(t, feature);
                                 in_set[idx] = true;
