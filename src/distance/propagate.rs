@@ -291,13 +291,20 @@ fn offer_three(dst: &mut Rows, src: RowsRef, qx: &[f32], qy: f32, qz: f32) -> u6
         + offer_row(&mut dst.sub(0..n - 1), src.sub(1..n), &qx[..n - 1], qy, qz)
 }
 
+/// Samples per block of the x sweeps ([`along_x`]).
+const BLOCK: usize = 8;
+
 /// The x sweeps of one row (samples at `qx`, `qy`, `qz`): forward, each sample trying the
 /// closest point of the one before it, then backward, each trying the one after it (paper
-/// IV.A's x-neighbours). The closest point just passed on stays in registers rather than
-/// being read back. `SIGNS`: carry signs too (otherwise `p.sign` is empty). Returns the
-/// updates, and whether the row is settled: the backward sweep changed nothing, so sweeping
-/// the row again before anything else changes it would change nothing either (every sample
-/// would meet the very closest points it met in the forward sweep).
+/// IV.A's x-neighbours). `SIGNS`: carry signs too (otherwise `p.sign` is empty).
+///
+/// The samples go in blocks of [`BLOCK`]: if no sample of a block would take its
+/// neighbour's closest point as the row stands ([`any_takes`], all at once), none does in
+/// the sweep either (nothing in the block changes), so the block is passed over; otherwise
+/// its samples are visited one by one. Returns the updates, and whether the row is settled:
+/// the backward sweep changed nothing, so sweeping the row again before anything else
+/// changes it would change nothing either (every sample would meet the very closest points
+/// it met in the forward sweep).
 fn along_x<const SIGNS: bool>(p: &mut Rows, qx: &[f32], qy: f32, qz: f32) -> (u64, bool) {
     let n = p.len();
     let (x, y, z, d2, f) = (
@@ -309,40 +316,72 @@ fn along_x<const SIGNS: bool>(p: &mut Rows, qx: &[f32], qy: f32, qz: f32) -> (u6
     );
     let g: &mut [i8] = if SIGNS { &mut p.sign[..n] } else { &mut [] };
     let qx = &qx[..n];
-    let mut c = ([x[0], y[0], z[0]], f[0], if SIGNS { g[0] } else { 0 });
-    // Sample `i` tries the carried closest point `c`; afterwards `c` is sample `i`'s own.
-    macro_rules! step {
-        ($i:expr) => {{
-            let i = $i;
-            let (dx, dy, dz) = (qx[i] - c.0[0], qy - c.0[1], qz - c.0[2]);
+    // Sample `t` tries the closest point of sample `s`.
+    macro_rules! pull {
+        ($t:expr, $s:expr) => {{
+            let (t, s) = ($t, $s);
+            let (cx, cy, cz) = (x[s], y[s], z[s]);
+            let (dx, dy, dz) = (qx[t] - cx, qy - cy, qz - cz);
             let e = dx * dx + dy * dy + dz * dz;
-            if e < d2[i] {
-                (x[i], y[i], z[i]) = (c.0[0], c.0[1], c.0[2]);
-                d2[i] = e;
-                f[i] = c.1;
-                if SIGNS {
-                    if c.2 != 0 {
-                        g[i] = c.2;
-                    } else {
-                        c.2 = g[i];
-                    }
+            if e < d2[t] {
+                (x[t], y[t], z[t]) = (cx, cy, cz);
+                d2[t] = e;
+                f[t] = f[s];
+                if SIGNS && g[s] != 0 {
+                    g[t] = g[s];
                 }
                 1
             } else {
-                c = ([x[i], y[i], z[i]], f[i], if SIGNS { g[i] } else { 0 });
                 0
             }
         }};
     }
     let mut forward = 0;
-    for i in 1..n {
-        forward += step!(i);
+    let mut i = 1;
+    while i < n {
+        let end = (i + BLOCK).min(n);
+        if end - i < BLOCK || any_takes(qx, qy, qz, [x, y, z], d2, i, i - 1) {
+            for t in i..end {
+                forward += pull!(t, t - 1);
+            }
+        }
+        i = end;
     }
     let mut backward = 0;
-    for i in (0..n - 1).rev() {
-        backward += step!(i);
+    let mut hi = n - 1;
+    while hi > 0 {
+        let lo = hi.saturating_sub(BLOCK);
+        if hi - lo < BLOCK || any_takes(qx, qy, qz, [x, y, z], d2, lo, lo + 1) {
+            for t in (lo..hi).rev() {
+                backward += pull!(t, t + 1);
+            }
+        }
+        hi = lo;
     }
     (forward + backward, backward == 0)
+}
+
+/// Whether any of the [`BLOCK`] samples from `t` (at `qx[t..]`, `qy`, `qz`) is nearer the
+/// closest point of its counterpart from `s` than to its own.
+#[inline(always)]
+fn any_takes(
+    qx: &[f32],
+    qy: f32,
+    qz: f32,
+    [x, y, z]: [&[f32]; 3],
+    d2: &[f32],
+    t: usize,
+    s: usize,
+) -> bool {
+    let at = |a: &[f32], i: usize| -> [f32; BLOCK] { a[i..i + BLOCK].try_into().unwrap() };
+    let (q, d) = (at(qx, t), at(d2, t));
+    let (cx, cy, cz) = (at(x, s), at(y, s), at(z, s));
+    let mut any = false;
+    for l in 0..BLOCK {
+        let (dx, dy, dz) = (q[l] - cx[l], qy - cy[l], qz - cz[l]);
+        any |= dx * dx + dy * dy + dz * dz < d[l];
+    }
+    any
 }
 
 /// Sample positions along each axis.
