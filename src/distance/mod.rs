@@ -339,7 +339,8 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
     );
     zero_set::sign(mesh, &signs, &mut field, &band);
     stats.zero_set = band.len();
-    stats.ambiguous = field.amb.iter().filter(|&&a| a).count();
+    // Only zero-set samples can be ambiguous.
+    stats.ambiguous = band.iter().filter(|&&s| field.amb[s as usize]).count();
     stats.time_zero_set = t0.elapsed();
 
     let t1 = Instant::now();

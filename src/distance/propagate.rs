@@ -406,7 +406,7 @@ fn sweep_plane(p: &mut Rows, ax: &Axes, nx: usize, ny: usize, k: usize) -> u64 {
             along_x::<true>(p, &ax.x, ax.y[j], z)
         }
     };
-    let mut settled = vec![false; ny];
+    let mut settled = Vec::with_capacity(ny);
     for j in 0..ny {
         let mut two = p.sub(j.saturating_sub(1) * nx..(j + 1) * nx);
         let (n, done) = if j > 0 {
@@ -417,7 +417,7 @@ fn sweep_plane(p: &mut Rows, ax: &Axes, nx: usize, ny: usize, k: usize) -> u64 {
             along_x(&mut two, j)
         };
         u += n;
-        settled[j] = done;
+        settled.push(done);
     }
     for j in (0..ny).rev() {
         let mut two = p.sub(j * nx..(j + 2).min(ny) * nx);
