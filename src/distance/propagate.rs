@@ -763,29 +763,47 @@ pub fn sign_regions(field: &mut Field, band: &[u32]) -> usize {
         let at = runs[rr.clone()].partition_point(|&(_, e)| e as usize <= i);
         rr.start + at
     };
-    let mut votes = vec![0i64; runs.len()];
-    for &b in band {
-        let b = b as usize;
-        let v = field.sign[b] as i64;
-        if v == 0 {
-            continue;
-        }
-        for_each_neighbour(&grid, b, |t| {
-            if !in_band[t] {
-                votes[root[run_of(t)] as usize] += v;
+    // Each thread counts the votes of its share of the band; the sums are exact in any order.
+    let share = band.len().div_ceil(rayon::current_num_threads()).max(1);
+    let sign = &field.sign;
+    let votes = band
+        .par_chunks(share)
+        .map(|part| {
+            let mut votes = vec![0i64; runs.len()];
+            for &b in part {
+                let b = b as usize;
+                let v = sign[b] as i64;
+                if v == 0 {
+                    continue;
+                }
+                for_each_neighbour(&grid, b, |t| {
+                    if !in_band[t] {
+                        votes[root[run_of(t)] as usize] += v;
+                    }
+                });
             }
-        });
-    }
-    let mut signed = 0;
-    for (r, w) in row_start.windows(2).enumerate() {
-        for u in w[0] as usize..w[1] as usize {
-            let (a, e) = runs[u];
-            let v = if votes[root[u] as usize] < 0 { -1 } else { 1 };
-            field.sign[r * nx + a as usize..r * nx + e as usize].fill(v);
-            signed += (e - a) as usize;
-        }
-    }
-    signed
+            votes
+        })
+        .reduce_with(|mut a, b| {
+            a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+            a
+        })
+        .unwrap_or_else(|| vec![0; runs.len()]);
+    field
+        .sign
+        .par_chunks_mut(nx)
+        .enumerate()
+        .map(|(r, row)| {
+            let mut signed = 0;
+            for u in row_runs(r) {
+                let (a, e) = runs[u];
+                let v = if votes[root[u] as usize] < 0 { -1 } else { 1 };
+                row[a as usize..e as usize].fill(v);
+                signed += (e - a) as usize;
+            }
+            signed
+        })
+        .sum()
 }
 
 /// Union-find root of `u`, halving the path.
