@@ -23,13 +23,14 @@ pub use winding::FastWinding;
 
 /// Per-sample state shared by the zero set and the propagation.
 ///
-/// `cp` is the closest point found so far, `d2` its squared distance (`f32::MAX` before any),
+/// `cp` is the closest point found so far, one array per axis so that the sweeps compare whole
+/// rows at once (infinite before any), `d2` its squared distance (`f32::MAX` before any),
 /// `sign` is +1 outside, −1 inside, 0 unknown; `amb` marks the paper's ambiguous vertex samples,
 /// whose sign is not propagated.
 #[derive(Clone, Debug)]
 pub struct Field {
     pub grid: Grid,
-    pub cp: Vec<[f32; 3]>,
+    pub cp: [Vec<f32>; 3],
     pub d2: Vec<f32>,
     pub sign: Vec<i8>,
     pub amb: Vec<bool>,
@@ -38,8 +39,8 @@ pub struct Field {
 }
 
 /// Bytes of working memory per sample during the transform (for the memory check).
-/// (The field, the closest-point coordinates the sweeps compare row by row, the volume.)
-pub const BYTES_PER_SAMPLE: usize = 12 + 4 + 1 + 1 + 4 + 12 + 4;
+/// (The field, the volume.)
+pub const BYTES_PER_SAMPLE: usize = 12 + 4 + 1 + 1 + 4 + 4;
 
 impl Field {
     /// Every sample far (`d = max float`) and unsigned (paper IV.A, first line).
@@ -48,12 +49,17 @@ impl Field {
         let n = grid.len();
         Ok(Field {
             grid,
-            cp: vec![[0.0; 3]; n],
+            cp: [0; 3].map(|_| vec![f32::INFINITY; n]),
             d2: vec![f32::MAX; n],
             sign: vec![0; n],
             amb: vec![false; n],
             feature: vec![u32::MAX; n],
         })
+    }
+
+    /// The closest point of sample `s`.
+    pub fn closest(&self, s: usize) -> [f32; 3] {
+        [self.cp[0][s], self.cp[1][s], self.cp[2][s]]
     }
 
     /// The signed distances: `sign * sqrt(d2)`.
@@ -326,14 +332,25 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
     }
     let t0 = Instant::now();
     let method = signing.method().unwrap_or(SignMethod::Pseudonormal);
-    let signs = sign::SignRule::new(mesh, method);
-    let band = zero_set::initialise(mesh, &signs, &mut field);
+    // The sign rule (mostly sequential) is built while the zero set is found.
+    let (signs, band) = rayon::join(
+        || sign::SignRule::new(mesh, method),
+        || zero_set::closest_points(mesh, &mut field),
+    );
+    zero_set::sign(mesh, &signs, &mut field, &band);
     stats.zero_set = band.len();
-    stats.ambiguous = field.amb.iter().filter(|&&a| a).count();
+    // Only zero-set samples can be ambiguous.
+    stats.ambiguous = band.iter().filter(|&&s| field.amb[s as usize]).count();
     stats.time_zero_set = t0.elapsed();
 
     let t1 = Instant::now();
-    stats.updates = propagate::propagate(&mut field);
+    // Only the paper's rule reads the signs that travel with closest points; the others sign
+    // every sample afterwards.
+    stats.updates = if signing == Signing::Paper {
+        propagate::propagate(&mut field)
+    } else {
+        propagate::propagate_closest(&mut field)
+    };
     stats.time_sweep = t1.elapsed();
     let mut winding_sign = false;
     match signing {
@@ -416,9 +433,7 @@ pub fn field_distance(
 
     let t1 = Instant::now();
     // Signs are known everywhere from the field; propagation only carries closest points.
-    let signs = field.sign.clone();
-    stats.updates = propagate::propagate(&mut field);
-    field.sign = signs;
+    stats.updates = propagate::propagate_closest(&mut field);
     stats.time_propagation = t1.elapsed();
     let outside_zero_set = (grid.len() - stats.zero_set).max(1);
     stats.updates_per_sample = stats.updates as f64 / outside_zero_set as f64;

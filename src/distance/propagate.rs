@@ -30,7 +30,9 @@ pub fn for_each_neighbour(grid: &Grid, s: usize, mut f: impl FnMut(usize)) {
 
 /// Closest points (coordinates and squared distance), features and travelling signs of a run
 /// of samples, one array per component so that whole rows are compared at once. The sign is
-/// the one that travels with the closest point (0 for none; ambiguous samples carry 0).
+/// the one that travels with the closest point (0 for none; ambiguous samples carry 0). When
+/// signs are not carried (the caller signs every sample afterwards) `sign` is empty, in every
+/// run, and nothing reads or writes it.
 struct Rows<'a> {
     x: &'a mut [f32],
     y: &'a mut [f32],
@@ -63,7 +65,11 @@ impl<'a> Rows<'a> {
             z: &mut self.z[r.clone()],
             d2: &mut self.d2[r.clone()],
             feature: &mut self.feature[r.clone()],
-            sign: &mut self.sign[r],
+            sign: if self.sign.is_empty() {
+                &mut []
+            } else {
+                &mut self.sign[r]
+            },
         }
     }
 
@@ -74,7 +80,11 @@ impl<'a> Rows<'a> {
         let (za, zb) = self.z.split_at_mut(mid);
         let (da, db) = self.d2.split_at_mut(mid);
         let (fa, fb) = self.feature.split_at_mut(mid);
-        let (sa, sb) = self.sign.split_at_mut(mid);
+        let (sa, sb) = if self.sign.is_empty() {
+            (&mut [][..], &mut [][..])
+        } else {
+            self.sign.split_at_mut(mid)
+        };
         let a = Rows {
             x: xa,
             y: ya,
@@ -116,28 +126,6 @@ impl<'a> Rows<'a> {
             sign: self.sign,
         }
     }
-
-    /// Sample `t` at `q` tries the closest point of sample `s` of the same run.
-    #[inline(always)]
-    fn pull(&mut self, t: usize, q: [f32; 3], s: usize) -> u64 {
-        let (cx, cy, cz) = (self.x[s], self.y[s], self.z[s]);
-        let (dx, dy, dz) = (q[0] - cx, q[1] - cy, q[2] - cz);
-        let d2 = dx * dx + dy * dy + dz * dz;
-        if d2 < self.d2[t] {
-            self.x[t] = cx;
-            self.y[t] = cy;
-            self.z[t] = cz;
-            self.d2[t] = d2;
-            self.feature[t] = self.feature[s];
-            let g = self.sign[s];
-            if g != 0 {
-                self.sign[t] = g;
-            }
-            1
-        } else {
-            0
-        }
-    }
 }
 
 impl<'a> RowsRef<'a> {
@@ -147,7 +135,11 @@ impl<'a> RowsRef<'a> {
             y: &self.y[r.clone()],
             z: &self.z[r.clone()],
             feature: &self.feature[r.clone()],
-            sign: &self.sign[r],
+            sign: if self.sign.is_empty() {
+                &[]
+            } else {
+                &self.sign[r]
+            },
         }
     }
 }
@@ -156,27 +148,88 @@ impl<'a> RowsRef<'a> {
 /// `src`. Returns the updates.
 fn offer_row(dst: &mut Rows, src: RowsRef, qx: &[f32], qy: f32, qz: f32) -> u64 {
     let n = dst.len();
-    offer_kernel(
+    let signed = !dst.sign.is_empty();
+    let (g, ss): (&mut [i8], &[i8]) = if signed {
+        (&mut dst.sign[..n], &src.sign[..n])
+    } else {
+        (&mut [], &[])
+    };
+    let (x, y, z, d2, f) = (
         &mut dst.x[..n],
         &mut dst.y[..n],
         &mut dst.z[..n],
         &mut dst.d2[..n],
         &mut dst.feature[..n],
-        &mut dst.sign[..n],
-        [&src.x[..n], &src.y[..n], &src.z[..n]],
-        &src.feature[..n],
-        &src.sign[..n],
-        &qx[..n],
-        qy,
-        qz,
-    ) as u64
+    );
+    let s = [&src.x[..n], &src.y[..n], &src.z[..n]];
+    let (sf, qx) = (&src.feature[..n], &qx[..n]);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the kernels only use instructions this CPU has (AVX2, detected just above);
+        // they are the portable kernels compiled for it, with the same results (no fused
+        // multiply-add: every product and sum rounds as in the portable code).
+        return unsafe {
+            if signed {
+                offer_avx2::<true>(x, y, z, d2, f, g, s, sf, ss, qx, qy, qz)
+            } else {
+                offer_avx2::<false>(x, y, z, d2, f, g, s, sf, ss, qx, qy, qz)
+            }
+        } as u64;
+    }
+    (if signed {
+        offer_portable::<true>(x, y, z, d2, f, g, s, sf, ss, qx, qy, qz)
+    } else {
+        offer_portable::<false>(x, y, z, d2, f, g, s, sf, ss, qx, qy, qz)
+    }) as u64
+}
+
+/// [`offer_kernel`] for any x86-64 or other CPU.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn offer_portable<const SIGNS: bool>(
+    x: &mut [f32],
+    y: &mut [f32],
+    z: &mut [f32],
+    d2: &mut [f32],
+    f: &mut [u32],
+    g: &mut [i8],
+    s: [&[f32]; 3],
+    sf: &[u32],
+    ss: &[i8],
+    qx: &[f32],
+    qy: f32,
+    qz: f32,
+) -> u32 {
+    offer_kernel::<SIGNS>(x, y, z, d2, f, g, s, sf, ss, qx, qy, qz)
+}
+
+/// [`offer_kernel`] compiled for AVX2 (eight samples at once instead of four).
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx2")]
+unsafe fn offer_avx2<const SIGNS: bool>(
+    x: &mut [f32],
+    y: &mut [f32],
+    z: &mut [f32],
+    d2: &mut [f32],
+    f: &mut [u32],
+    g: &mut [i8],
+    s: [&[f32]; 3],
+    sf: &[u32],
+    ss: &[i8],
+    qx: &[f32],
+    qy: f32,
+    qz: f32,
+) -> u32 {
+    offer_kernel::<SIGNS>(x, y, z, d2, f, g, s, sf, ss, qx, qy, qz)
 }
 
 /// The body of [`offer_row`], branch-free and with every array a separate argument (so the
-/// compiler knows they do not overlap and compares whole rows at once).
+/// compiler knows they do not overlap and compares whole rows at once). `SIGNS`: carry the
+/// signs `g` from `ss` too (otherwise both are empty).
 #[allow(clippy::too_many_arguments)]
-#[inline(never)]
-fn offer_kernel(
+#[inline(always)]
+fn offer_kernel<const SIGNS: bool>(
     x: &mut [f32],
     y: &mut [f32],
     z: &mut [f32],
@@ -191,28 +244,37 @@ fn offer_kernel(
     qz: f32,
 ) -> u32 {
     let n = d2.len();
-    let (x, y, z, f, g) = (
-        &mut x[..n],
-        &mut y[..n],
-        &mut z[..n],
-        &mut f[..n],
-        &mut g[..n],
-    );
-    let (sx, sy, sz, sf, ss, qx) = (&sx[..n], &sy[..n], &sz[..n], &sf[..n], &ss[..n], &qx[..n]);
+    let (x, y, z, f) = (&mut x[..n], &mut y[..n], &mut z[..n], &mut f[..n]);
+    let (sx, sy, sz, sf, qx) = (&sx[..n], &sy[..n], &sz[..n], &sf[..n], &qx[..n]);
     let blend = |m: u32, a: f32, b: f32| f32::from_bits((a.to_bits() & m) | (b.to_bits() & !m));
     let mut u = 0u32;
-    for i in 0..n {
-        let (dx, dy, dz) = (qx[i] - sx[i], qy - sy[i], qz - sz[i]);
-        let e = dx * dx + dy * dy + dz * dz;
-        let m = 0u32.wrapping_sub((e < d2[i]) as u32);
-        x[i] = blend(m, sx[i], x[i]);
-        y[i] = blend(m, sy[i], y[i]);
-        z[i] = blend(m, sz[i], z[i]);
-        d2[i] = blend(m, e, d2[i]);
-        f[i] = (sf[i] & m) | (f[i] & !m);
-        let ms = m as i8 & -((ss[i] != 0) as i8);
-        g[i] = (ss[i] & ms) | (g[i] & !ms);
-        u += m & 1;
+    if SIGNS {
+        let (g, ss) = (&mut g[..n], &ss[..n]);
+        for i in 0..n {
+            let (dx, dy, dz) = (qx[i] - sx[i], qy - sy[i], qz - sz[i]);
+            let e = dx * dx + dy * dy + dz * dz;
+            let m = 0u32.wrapping_sub((e < d2[i]) as u32);
+            x[i] = blend(m, sx[i], x[i]);
+            y[i] = blend(m, sy[i], y[i]);
+            z[i] = blend(m, sz[i], z[i]);
+            d2[i] = blend(m, e, d2[i]);
+            f[i] = (sf[i] & m) | (f[i] & !m);
+            let ms = m as i8 & -((ss[i] != 0) as i8);
+            g[i] = (ss[i] & ms) | (g[i] & !ms);
+            u += m & 1;
+        }
+    } else {
+        for i in 0..n {
+            let (dx, dy, dz) = (qx[i] - sx[i], qy - sy[i], qz - sz[i]);
+            let e = dx * dx + dy * dy + dz * dz;
+            let m = 0u32.wrapping_sub((e < d2[i]) as u32);
+            x[i] = blend(m, sx[i], x[i]);
+            y[i] = blend(m, sy[i], y[i]);
+            z[i] = blend(m, sz[i], z[i]);
+            d2[i] = blend(m, e, d2[i]);
+            f[i] = (sf[i] & m) | (f[i] & !m);
+            u += m & 1;
+        }
     }
     u
 }
@@ -229,6 +291,99 @@ fn offer_three(dst: &mut Rows, src: RowsRef, qx: &[f32], qy: f32, qz: f32) -> u6
         + offer_row(&mut dst.sub(0..n - 1), src.sub(1..n), &qx[..n - 1], qy, qz)
 }
 
+/// Samples per block of the x sweeps ([`along_x`]).
+const BLOCK: usize = 8;
+
+/// The x sweeps of one row (samples at `qx`, `qy`, `qz`): forward, each sample trying the
+/// closest point of the one before it, then backward, each trying the one after it (paper
+/// IV.A's x-neighbours). `SIGNS`: carry signs too (otherwise `p.sign` is empty).
+///
+/// The samples go in blocks of [`BLOCK`]: if no sample of a block would take its
+/// neighbour's closest point as the row stands ([`any_takes`], all at once), none does in
+/// the sweep either (nothing in the block changes), so the block is passed over; otherwise
+/// its samples are visited one by one. Returns the updates, and whether the row is settled:
+/// the backward sweep changed nothing, so sweeping the row again before anything else
+/// changes it would change nothing either (every sample would meet the very closest points
+/// it met in the forward sweep).
+fn along_x<const SIGNS: bool>(p: &mut Rows, qx: &[f32], qy: f32, qz: f32) -> (u64, bool) {
+    let n = p.len();
+    let (x, y, z, d2, f) = (
+        &mut p.x[..n],
+        &mut p.y[..n],
+        &mut p.z[..n],
+        &mut p.d2[..n],
+        &mut p.feature[..n],
+    );
+    let g: &mut [i8] = if SIGNS { &mut p.sign[..n] } else { &mut [] };
+    let qx = &qx[..n];
+    // Sample `t` tries the closest point of sample `s`.
+    macro_rules! pull {
+        ($t:expr, $s:expr) => {{
+            let (t, s) = ($t, $s);
+            let (cx, cy, cz) = (x[s], y[s], z[s]);
+            let (dx, dy, dz) = (qx[t] - cx, qy - cy, qz - cz);
+            let e = dx * dx + dy * dy + dz * dz;
+            if e < d2[t] {
+                (x[t], y[t], z[t]) = (cx, cy, cz);
+                d2[t] = e;
+                f[t] = f[s];
+                if SIGNS && g[s] != 0 {
+                    g[t] = g[s];
+                }
+                1
+            } else {
+                0
+            }
+        }};
+    }
+    let mut forward = 0;
+    let mut i = 1;
+    while i < n {
+        let end = (i + BLOCK).min(n);
+        if end - i < BLOCK || any_takes(qx, qy, qz, [x, y, z], d2, i, i - 1) {
+            for t in i..end {
+                forward += pull!(t, t - 1);
+            }
+        }
+        i = end;
+    }
+    let mut backward = 0;
+    let mut hi = n - 1;
+    while hi > 0 {
+        let lo = hi.saturating_sub(BLOCK);
+        if hi - lo < BLOCK || any_takes(qx, qy, qz, [x, y, z], d2, lo, lo + 1) {
+            for t in (lo..hi).rev() {
+                backward += pull!(t, t + 1);
+            }
+        }
+        hi = lo;
+    }
+    (forward + backward, backward == 0)
+}
+
+/// Whether any of the [`BLOCK`] samples from `t` (at `qx[t..]`, `qy`, `qz`) is nearer the
+/// closest point of its counterpart from `s` than to its own.
+#[inline(always)]
+fn any_takes(
+    qx: &[f32],
+    qy: f32,
+    qz: f32,
+    [x, y, z]: [&[f32]; 3],
+    d2: &[f32],
+    t: usize,
+    s: usize,
+) -> bool {
+    let at = |a: &[f32], i: usize| -> [f32; BLOCK] { a[i..i + BLOCK].try_into().unwrap() };
+    let (q, d) = (at(qx, t), at(d2, t));
+    let (cx, cy, cz) = (at(x, s), at(y, s), at(z, s));
+    let mut any = false;
+    for l in 0..BLOCK {
+        let (dx, dy, dz) = (q[l] - cx[l], qy - cy[l], qz - cz[l]);
+        any |= dx * dx + dy * dy + dz * dz < d[l];
+    }
+    any
+}
+
 /// Sample positions along each axis.
 struct Axes {
     x: Vec<f32>,
@@ -238,39 +393,43 @@ struct Axes {
 
 /// The in-plane sweeps of plane `k` (paper IV.A, reordered): rows in increasing y, each first
 /// trying the three samples of the row before it, then forward and backward along x; then the
-/// same in decreasing y. Returns the updates.
+/// same in decreasing y. A row whose x sweeps settled it ([`along_x`]) and that took nothing
+/// from the row after it is not swept along x again: that would change nothing. Returns the
+/// updates.
 fn sweep_plane(p: &mut Rows, ax: &Axes, nx: usize, ny: usize, k: usize) -> u64 {
     let z = ax.z[k];
     let mut u = 0;
     let along_x = |p: &mut Rows, j: usize| {
-        let y = ax.y[j];
-        let mut u = 0;
-        for i in 1..nx {
-            u += p.pull(i, [ax.x[i], y, z], i - 1);
+        if p.sign.is_empty() {
+            along_x::<false>(p, &ax.x, ax.y[j], z)
+        } else {
+            along_x::<true>(p, &ax.x, ax.y[j], z)
         }
-        for i in (0..nx - 1).rev() {
-            u += p.pull(i, [ax.x[i], y, z], i + 1);
-        }
-        u
     };
+    let mut settled = Vec::with_capacity(ny);
     for j in 0..ny {
         let mut two = p.sub(j.saturating_sub(1) * nx..(j + 1) * nx);
-        if j > 0 {
+        let (n, done) = if j > 0 {
             let (src, mut dst) = two.split(nx);
             u += offer_three(&mut dst, src, &ax.x, ax.y[j], z);
-            u += along_x(&mut dst, j);
+            along_x(&mut dst, j)
         } else {
-            u += along_x(&mut two, j);
-        }
+            along_x(&mut two, j)
+        };
+        u += n;
+        settled.push(done);
     }
     for j in (0..ny).rev() {
         let mut two = p.sub(j * nx..(j + 2).min(ny) * nx);
         if j + 1 < ny {
             let (src, mut dst) = two.split_high(nx);
-            u += offer_three(&mut dst, src, &ax.x, ax.y[j], z);
-            u += along_x(&mut dst, j);
-        } else {
-            u += along_x(&mut two, j);
+            let took = offer_three(&mut dst, src, &ax.x, ax.y[j], z);
+            u += took;
+            if took > 0 || !settled[j] {
+                u += along_x(&mut dst, j).0;
+            }
+        } else if !settled[j] {
+            u += along_x(&mut two, j).0;
         }
     }
     u
@@ -322,7 +481,11 @@ impl PlaneCopy {
             y: rows.y[r.clone()].to_vec(),
             z: rows.z[r.clone()].to_vec(),
             feature: rows.feature[r.clone()].to_vec(),
-            sign: rows.sign[r].to_vec(),
+            sign: if rows.sign.is_empty() {
+                Vec::new()
+            } else {
+                rows.sign[r].to_vec()
+            },
         }
     }
 
@@ -341,27 +504,18 @@ impl PlaneCopy {
 fn step_plane(cur: Rows, src: RowsRef, ax: &Axes, nx: usize, ny: usize, k: usize) -> u64 {
     let rows_per_task = ny.div_ceil(4).max(1);
     let chunk = nx * rows_per_task;
-    (
-        cur.x.par_chunks_mut(chunk),
-        cur.y.par_chunks_mut(chunk),
-        cur.z.par_chunks_mut(chunk),
-        cur.d2.par_chunks_mut(chunk),
-        cur.feature.par_chunks_mut(chunk),
-        cur.sign.par_chunks_mut(chunk),
-    )
+    let mut parts = Vec::with_capacity(4);
+    let mut rest = cur;
+    while rest.len() > chunk {
+        let (a, b) = rest.split_mut(chunk);
+        parts.push(a);
+        rest = b;
+    }
+    parts.push(rest);
+    parts
         .into_par_iter()
         .enumerate()
-        .map(|(c, (x, y, z, d2, feature, sign))| {
-            let mut p = Rows {
-                x,
-                y,
-                z,
-                d2,
-                feature,
-                sign,
-            };
-            step_z(&mut p, src, ax, nx, ny, c * rows_per_task, k)
-        })
+        .map(|(c, mut p)| step_z(&mut p, src, ax, nx, ny, c * rows_per_task, k))
         .sum()
 }
 
@@ -410,6 +564,18 @@ fn pass(
 /// neighbouring half's boundary plane. The two halves run on two threads; the result does
 /// not depend on the thread count. Returns the number of closest-point updates.
 pub fn propagate(field: &mut Field) -> u64 {
+    sweep(field, true)
+}
+
+/// [`propagate`] for closest points only: `field.sign` and `field.amb` are left as they are,
+/// for callers that sign every sample afterwards. Closest points, distances, features and
+/// the update count are exactly [`propagate`]'s.
+pub fn propagate_closest(field: &mut Field) -> u64 {
+    sweep(field, false)
+}
+
+/// [`propagate`], carrying signs or not.
+fn sweep(field: &mut Field, signs: bool) -> u64 {
     let grid = field.grid;
     let [nx, ny, nz] = grid.dims;
     if grid.is_empty() {
@@ -426,23 +592,15 @@ pub fn propagate(field: &mut Field) -> u64 {
         y: line(ny, 1),
         z: line(nz, 2),
     };
-    // Samples not reached yet offer a closest point at infinity, which nothing takes.
-    let axis = |a: usize| -> Vec<f32> {
-        field
-            .cp
-            .par_iter()
-            .zip(&field.d2)
-            .map(|(c, &d2)| if d2 == f32::MAX { f32::INFINITY } else { c[a] })
-            .collect()
-    };
-    let (mut x, mut y, mut z) = (axis(0), axis(1), axis(2));
+    // Samples not reached yet offer their closest point at infinity, which nothing takes.
+    let [x, y, z] = &mut field.cp;
     let all = Rows {
-        x: &mut x,
-        y: &mut y,
-        z: &mut z,
+        x,
+        y,
+        z,
         d2: &mut field.d2,
         feature: &mut field.feature,
-        sign: &mut field.sign,
+        sign: if signs { &mut field.sign } else { &mut [] },
     };
     let plane = nx * ny;
     let m = nz / 2;
@@ -462,15 +620,12 @@ pub fn propagate(field: &mut Field) -> u64 {
         );
         a + b + c + d
     };
-    // Back into the field; a sample never reached (no zero set) keeps the origin as its
-    // placeholder closest point. An ambiguous sample stays so only if no sign reached it.
-    field.cp.par_iter_mut().enumerate().for_each(|(s, c)| {
-        if x[s].is_finite() {
-            *c = [x[s], y[s], z[s]];
+    // A sample never reached (no zero set) keeps its infinite closest point. An ambiguous
+    // sample stays so only if no sign reached it.
+    if signs {
+        for (a, &s) in field.amb.iter_mut().zip(&field.sign) {
+            *a = *a && s == 0;
         }
-    });
-    for (a, &s) in field.amb.iter_mut().zip(&field.sign) {
-        *a = *a && s == 0;
     }
     updates
 }
@@ -608,29 +763,47 @@ pub fn sign_regions(field: &mut Field, band: &[u32]) -> usize {
         let at = runs[rr.clone()].partition_point(|&(_, e)| e as usize <= i);
         rr.start + at
     };
-    let mut votes = vec![0i64; runs.len()];
-    for &b in band {
-        let b = b as usize;
-        let v = field.sign[b] as i64;
-        if v == 0 {
-            continue;
-        }
-        for_each_neighbour(&grid, b, |t| {
-            if !in_band[t] {
-                votes[root[run_of(t)] as usize] += v;
+    // Each thread counts the votes of its share of the band; the sums are exact in any order.
+    let share = band.len().div_ceil(rayon::current_num_threads()).max(1);
+    let sign = &field.sign;
+    let votes = band
+        .par_chunks(share)
+        .map(|part| {
+            let mut votes = vec![0i64; runs.len()];
+            for &b in part {
+                let b = b as usize;
+                let v = sign[b] as i64;
+                if v == 0 {
+                    continue;
+                }
+                for_each_neighbour(&grid, b, |t| {
+                    if !in_band[t] {
+                        votes[root[run_of(t)] as usize] += v;
+                    }
+                });
             }
-        });
-    }
-    let mut signed = 0;
-    for (r, w) in row_start.windows(2).enumerate() {
-        for u in w[0] as usize..w[1] as usize {
-            let (a, e) = runs[u];
-            let v = if votes[root[u] as usize] < 0 { -1 } else { 1 };
-            field.sign[r * nx + a as usize..r * nx + e as usize].fill(v);
-            signed += (e - a) as usize;
-        }
-    }
-    signed
+            votes
+        })
+        .reduce_with(|mut a, b| {
+            a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+            a
+        })
+        .unwrap_or_else(|| vec![0; runs.len()]);
+    field
+        .sign
+        .par_chunks_mut(nx)
+        .enumerate()
+        .map(|(r, row)| {
+            let mut signed = 0;
+            for u in row_runs(r) {
+                let (a, e) = runs[u];
+                let v = if votes[root[u] as usize] < 0 { -1 } else { 1 };
+                row[a as usize..e as usize].fill(v);
+                signed += (e - a) as usize;
+            }
+            signed
+        })
+        .sum()
 }
 
 /// Union-find root of `u`, halving the path.
