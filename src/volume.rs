@@ -18,6 +18,15 @@ pub const MARGIN: usize = 3;
 /// arithmetic used by the coder and the format).
 pub const MAX_SAMPLES: usize = 1 << 31;
 
+/// `n` copies of `value`, written by all threads. A large fresh allocation costs a page
+/// fault per 4 KiB page on first touch (several microseconds each on a virtual machine);
+/// writing it in parallel takes those faults on every core at once, before the sequential
+/// stages that would otherwise take them one by one.
+pub fn filled<T: Copy + Send + Sync>(n: usize, value: T) -> Vec<T> {
+    use rayon::prelude::*;
+    rayon::iter::repeat_n(value, n).collect()
+}
+
 /// A regular grid: sample `(i, j, k)` sits at `origin + h * (i, j, k)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Grid {

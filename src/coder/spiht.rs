@@ -31,6 +31,7 @@ use super::range::{Context, Decoder, Encoder};
 use super::{pass_count, Encoded, Pass, PassKind};
 use crate::coder::Decoded;
 use crate::threshold;
+use crate::volume::filled;
 use crate::wavelet::{lifting, Layout};
 use crate::{Error, Result};
 use rayon::prelude::*;
@@ -186,8 +187,8 @@ impl Tree {
                 size: lp.size,
             },
             nb,
-            band: vec![nb as u8; n],
-            nbr: vec![0; n],
+            band: filled(n, nb as u8),
+            nbr: filled(n, 0),
             layout: layout.clone(),
             shift: (0..nb)
                 .map(|j| (layout.steps_before(j), layout.steps[j].axis))
@@ -388,12 +389,12 @@ impl State {
                 level: 0,
                 cut: Vec::new(),
             },
-            known: vec![0; n],
-            sig: vec![0; n],
-            kids: vec![0; n],
-            kid_sign: vec![0; n],
-            split: vec![0; n],
-            around: vec![[0; 4]; n],
+            known: filled(n, 0),
+            sig: filled(n, 0),
+            kids: filled(n, 0),
+            kid_sign: filled(n, 0),
+            split: filled(n, 0),
+            around: filled(n, [0; 4]),
             ctx: vec![Context::INIT; CONTEXTS],
             w: weights.to_vec(),
         }
@@ -1022,7 +1023,7 @@ impl<S: Source> Dec<'_, S> {
     /// Midpoint reconstruction of what is known (exact when every plane is known): only the
     /// significant coefficients (the LSP) are non-zero.
     fn reconstruct(&self) -> Vec<i32> {
-        let mut out = vec![0; self.t.len()];
+        let mut out = filled(self.t.len(), 0);
         for &i in &self.l.lsp {
             let i = i as usize;
             out[i] = self.st.value(self.t, i, self.mag[i]);
@@ -1045,7 +1046,7 @@ pub(crate) fn decode<S: Source>(
         t,
         st: State::new(n, weights, scale),
         l: Lists::new(t),
-        mag: vec![0; n],
+        mag: filled(n, 0),
         src,
     };
     let total = pass_count(top);

@@ -14,6 +14,7 @@ pub mod zero_set;
 
 use crate::field::ScalarField;
 use crate::mesh::repair::{self, RepairReport};
+use crate::volume::filled;
 use crate::{Grid, Mesh, Result, Volume};
 use std::time::{Duration, Instant};
 
@@ -49,11 +50,11 @@ impl Field {
         let n = grid.len();
         Ok(Field {
             grid,
-            cp: [0; 3].map(|_| vec![f32::INFINITY; n]),
-            d2: vec![f32::MAX; n],
-            sign: vec![0; n],
-            amb: vec![false; n],
-            feature: vec![u32::MAX; n],
+            cp: [0; 3].map(|_| filled(n, f32::INFINITY)),
+            d2: filled(n, f32::MAX),
+            sign: filled(n, 0),
+            amb: filled(n, false),
+            feature: filled(n, u32::MAX),
         })
     }
 
