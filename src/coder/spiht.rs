@@ -389,12 +389,12 @@ impl State {
                 level: 0,
                 cut: Vec::new(),
             },
-            known: filled(n, 0),
-            sig: filled(n, 0),
-            kids: filled(n, 0),
-            kid_sign: filled(n, 0),
-            split: filled(n, 0),
-            around: filled(n, [0; 4]),
+            known: vec![0; n],
+            sig: vec![0; n],
+            kids: vec![0; n],
+            kid_sign: vec![0; n],
+            split: vec![0; n],
+            around: vec![[0; 4]; n],
             ctx: vec![Context::INIT; CONTEXTS],
             w: weights.to_vec(),
         }
@@ -1046,7 +1046,7 @@ pub(crate) fn decode<S: Source>(
         t,
         st: State::new(n, weights, scale),
         l: Lists::new(t),
-        mag: filled(n, 0),
+        mag: vec![0; n],
         src,
     };
     let total = pass_count(top);
