@@ -257,6 +257,21 @@ impl Tree {
         self.band.len()
     }
 
+    /// Calls `f` with each face neighbour of coefficient `i` inside its band (from `nbr`).
+    #[inline]
+    fn for_each_neighbour(&self, i: usize, mut f: impl FnMut(usize)) {
+        let mask = self.nbr[i];
+        let offs = [1, self.dims[0], self.dims[0] * self.dims[1]];
+        for (a, &off) in offs.iter().enumerate() {
+            if mask & (1 << (2 * a)) != 0 {
+                f(i - off);
+            }
+            if mask & (2 << (2 * a)) != 0 {
+                f(i + off);
+            }
+        }
+    }
+
     /// The parent of coefficient `i` (follows `Layout::parent`): for subbands `j < nb − 3`
     /// the coefficient at half its position in subband `j + 3`, clamped to that subband.
     #[inline]
@@ -513,24 +528,17 @@ impl State {
             self.kids[p] = self.kids[p].saturating_add(1);
             self.kid_sign[p] = self.kid_sign[p].saturating_add(sign);
         }
-        let mask = t.nbr[i];
-        let offs = [1, t.dims[0], t.dims[0] * t.dims[1]];
-        for (a, &off) in offs.iter().enumerate() {
-            for side in 0..2 {
-                if mask & (1 << (2 * a + side)) == 0 {
-                    continue;
-                }
-                let k = if side == 0 { i - off } else { i + off };
-                let [count, recent, tag, sum] = &mut self.around[k];
-                if *tag != plane + 1 {
-                    *tag = plane + 1;
-                    *recent = 0;
-                }
-                *count += 1;
-                *recent += 1;
-                *sum = (*sum as i8 + sign) as u8;
+        let around = &mut self.around;
+        t.for_each_neighbour(i, |k| {
+            let [count, recent, tag, sum] = &mut around[k];
+            if *tag != plane + 1 {
+                *tag = plane + 1;
+                *recent = 0;
             }
-        }
+            *count += 1;
+            *recent += 1;
+            *sum = (*sum as i8 + sign) as u8;
+        });
     }
 
     /// Significance age of `i` at `plane`: 0 not significant, 1 significant at this plane,
@@ -602,16 +610,7 @@ impl State {
     #[inline]
     fn near_split(&self, t: &Tree, i: usize, bit: u8) -> usize {
         let mut ns = 0;
-        let mask = t.nbr[i];
-        let offs = [1, t.dims[0], t.dims[0] * t.dims[1]];
-        for (a, &off) in offs.iter().enumerate() {
-            if mask & (1 << (2 * a)) != 0 {
-                ns += (self.split[i - off] & bit != 0) as usize;
-            }
-            if mask & (2 << (2 * a)) != 0 {
-                ns += (self.split[i + off] & bit != 0) as usize;
-            }
-        }
+        t.for_each_neighbour(i, |k| ns += (self.split[k] & bit != 0) as usize);
         ns
     }
 
@@ -667,24 +666,15 @@ impl State {
         };
         let cut = low(i) | (1 << plane);
         let (mut above, mut below) = (0, 0);
-        let mask = t.nbr[i];
-        let offs = [1, t.dims[0], t.dims[0] * t.dims[1]];
-        for (a, &off) in offs.iter().enumerate() {
-            for side in 0..2 {
-                if mask & (1 << (2 * a + side)) == 0 {
-                    continue;
-                }
-                let k = if side == 0 { i - off } else { i + off };
-                if self.known[k] == 0 {
-                    continue;
-                }
+        t.for_each_neighbour(i, |k| {
+            if self.known[k] != 0 {
                 if low(k) >= cut {
                     above += 1;
                 } else {
                     below += 1;
                 }
             }
-        }
+        });
         REFINE + ((Self::class3(t, i) * 3 + age) * 3 + above.min(2)) * 3 + below.min(2)
     }
 }
