@@ -146,6 +146,9 @@ pub(crate) struct Tree {
     shift: Vec<([usize; 3], usize)>,
     /// Per subband: the squared radius of its support's bounding sphere, in samples².
     rad2: Vec<u64>,
+    /// Extent of the block left after the first three steps: every coefficient with
+    /// children lies in it ([`Tree::upper`]).
+    up: [usize; 3],
 }
 
 impl Tree {
@@ -201,6 +204,7 @@ impl Tree {
                         .sum()
                 })
                 .collect(),
+            up: layout.extent_after(3.min(nb)),
         };
         tree.fill_rows();
         Ok(tree)
@@ -259,28 +263,62 @@ impl Tree {
 
     /// Calls `f` with each face neighbour of coefficient `i` inside its band (from `nbr`).
     #[inline]
-    fn for_each_neighbour(&self, i: usize, mut f: impl FnMut(usize)) {
-        let mask = self.nbr[i];
+    fn for_each_neighbour(&self, i: usize, f: impl FnMut(usize)) {
         let offs = [1, self.dims[0], self.dims[0] * self.dims[1]];
+        self.for_each_neighbour_in(i, i, offs, f);
+    }
+
+    /// Calls `f` with each face neighbour inside the band of coefficient `i`, as an index
+    /// `at ± offs[a]` (`at`, `offs`: `i` and the strides of an array other than the volume).
+    #[inline]
+    fn for_each_neighbour_in(
+        &self,
+        i: usize,
+        at: usize,
+        offs: [usize; 3],
+        mut f: impl FnMut(usize),
+    ) {
+        let mask = self.nbr[i];
         for (a, &off) in offs.iter().enumerate() {
             if mask & (1 << (2 * a)) != 0 {
-                f(i - off);
+                f(at - off);
             }
             if mask & (2 << (2 * a)) != 0 {
-                f(i + off);
+                f(at + off);
             }
         }
     }
 
-    /// The parent of coefficient `i` (follows `Layout::parent`): for subbands `j < nb − 3`
-    /// the coefficient at half its position in subband `j + 3`, clamped to that subband.
+    /// The parent of the coefficient of band `j` at `g` (follows `Layout::parent`): for
+    /// subbands `j < nb − 3` the coefficient at half its position in subband `j + 3`, clamped
+    /// to that subband; its index and position.
     #[inline]
-    fn parent(&self, i: usize) -> Option<usize> {
-        let j = self.band[i] as usize;
+    fn parent_at(&self, j: usize, g: [usize; 3]) -> Option<(usize, [usize; 3])> {
         let up = *self.bands.get(j + 3)?;
-        let (g, start) = (self.coords(i), self.bands[j].start);
+        let start = self.bands[j].start;
         let p = |a: usize| up.start[a] + ((g[a] - start[a]) / 2).min(up.size[a] - 1);
-        Some(p(0) + self.dims[0] * (p(1) + self.dims[1] * p(2)))
+        let pg = [p(0), p(1), p(2)];
+        Some((self.index([0; 3], pg), pg))
+    }
+
+    /// The parent of coefficient `i` ([`Tree::parent_at`]).
+    #[cfg(test)]
+    fn parent(&self, i: usize) -> Option<usize> {
+        self.parent_at(self.band[i] as usize, self.coords(i))
+            .map(|(p, _)| p)
+    }
+
+    /// Index in the block of extent `up` of a coefficient there (one of subband 3 or coarser,
+    /// or of the low-pass block), at `g`.
+    #[inline]
+    fn upper(&self, g: [usize; 3]) -> usize {
+        g[0] + self.up[0] * (g[1] + self.up[1] * g[2])
+    }
+
+    /// Strides of the block of extent `up`.
+    #[inline]
+    fn up_strides(&self) -> [usize; 3] {
+        [1, self.up[0], self.up[0] * self.up[1]]
     }
 
     #[inline]
@@ -347,15 +385,19 @@ impl Tree {
 
 /// Per-coefficient coding state shared by encoder and decoder.
 struct State {
+    /// Weighted magnitudes, each `u32` held as the `i32` of the same bits (so that the
+    /// decoder reconstructs in place, [`Dec::reconstruct`]): the encoder's exact ones, the
+    /// decoder's known bits. The top bit of a significant coefficient's is the plane at which
+    /// it became significant, in both.
+    mag: Vec<i32>,
     /// 0 = not significant, else bit 7 = negative and bits 0..6 = (lowest known plane) + 1.
     known: Vec<u8>,
-    /// (Plane at which the coefficient became significant) + 1; 0 = not significant.
-    sig: Vec<u8>,
-    /// Significant children, saturating at 255.
+    /// Per coefficient of the block of [`Tree::upper`] (the only ones with children):
+    /// significant children, saturating at 255;
     kids: Vec<u8>,
-    /// Sum of the signs (+1 positive, −1 negative) of the significant children, saturating.
+    /// the sum of their signs (+1 positive, −1 negative), saturating;
     kid_sign: Vec<i8>,
-    /// 1 once the coefficient's type-A set was found significant.
+    /// bit 1 once the coefficient's type-A set was found significant, bit 2 its type-B set.
     split: Vec<u8>,
     /// The significant in-band face neighbours, counted by [`State::mark`] as they become
     /// significant: `[count, recent, tag, sign]`, `recent` of them at plane `tag − 1`,
@@ -395,7 +437,9 @@ struct Near {
 }
 
 impl State {
-    fn new(n: usize, weights: &[u8], scale: u32) -> State {
+    fn new(t: &Tree, mag: Vec<i32>, weights: &[u8], scale: u32) -> State {
+        let n = t.len();
+        let up = t.up[0] * t.up[1] * t.up[2];
         State {
             pred: Prediction {
                 scale,
@@ -404,21 +448,28 @@ impl State {
                 level: 0,
                 cut: Vec::new(),
             },
+            mag,
             known: vec![0; n],
-            sig: vec![0; n],
-            kids: vec![0; n],
-            kid_sign: vec![0; n],
-            split: vec![0; n],
+            kids: vec![0; up],
+            kid_sign: vec![0; up],
+            split: vec![0; up],
             around: vec![[0; 4]; n],
             ctx: vec![Context::INIT; CONTEXTS],
             w: weights.to_vec(),
         }
     }
 
-    /// The reconstruction of coefficient `i` (spec/SDV.md §13.8) from `m`, its weighted
-    /// magnitude with at least the known bits (bits below the lowest known plane ignored).
+    /// Weighted magnitude of coefficient `i` ([`State::mag`]).
     #[inline]
-    fn value(&self, t: &Tree, i: usize, m: u32) -> i32 {
+    fn mag(&self, i: usize) -> u32 {
+        self.mag[i] as u32
+    }
+
+    /// The reconstruction of coefficient `i` (spec/SDV.md §13.8) from its weighted magnitude
+    /// (bits below the lowest known plane ignored).
+    #[inline]
+    fn value(&self, t: &Tree, i: usize) -> i32 {
+        let m = self.mag(i);
         let k = self.known[i];
         if k == 0 {
             return 0;
@@ -439,7 +490,7 @@ impl State {
     /// reconstruct before this plane predicts which coefficients the thresholding zeroed
     /// (paper V.B: `|d(centre)| > r·h`). Reconstructs `V`, the low-pass block after the first
     /// three steps, once per plane; [`State::far`] classes a coefficient from it on demand.
-    fn predict(&mut self, t: &Tree, mag: &[u32], lsp: &[u32]) {
+    fn predict(&mut self, t: &Tree, lsp: &[u32]) {
         if self.pred.scale == 0 {
             return;
         }
@@ -453,7 +504,7 @@ impl State {
             let i = i as usize;
             let [x, y, z] = t.coords(i);
             if x < e[0] && y < e[1] && z < e[2] {
-                grid[x + e[0] * (y + e[1] * z)] = self.value(t, i, mag[i]);
+                grid[x + e[0] * (y + e[1] * z)] = self.value(t, i);
             }
         }
         lifting::inverse_block(&mut grid, &t.layout, level);
@@ -482,13 +533,11 @@ impl State {
     /// the centre of `i`'s basis function is at most its support radius (the threshold would
     /// keep it), 2 beyond twice the radius, else 1; 0 in the low-pass block.
     #[inline]
-    fn far(&self, t: &Tree, i: usize) -> usize {
-        let j = t.band[i] as usize;
+    fn far(&self, t: &Tree, j: usize, g: [usize; 3]) -> usize {
         let p = &self.pred;
         if p.scale == 0 || j == t.nb {
             return 0;
         }
-        let g = t.coords(i);
         let (n, a) = t.shift[j];
         let start = t.bands[j].start;
         // Per axis: the two samples of V on either side of the centre (the same one twice
@@ -518,15 +567,16 @@ impl State {
         self.w[t.band[i] as usize]
     }
 
-    /// Coefficient `i` became significant at `plane` with sign `neg`.
+    /// Coefficient `i` became significant at `plane` with sign `neg` (its magnitude's top
+    /// bit is `plane`).
     #[inline]
     fn mark(&mut self, t: &Tree, i: usize, neg: bool, plane: u8) {
         self.known[i] = ((neg as u8) << 7) | (plane + 1);
-        self.sig[i] = plane + 1;
         let sign = if neg { -1 } else { 1 };
-        if let Some(p) = t.parent(i) {
-            self.kids[p] = self.kids[p].saturating_add(1);
-            self.kid_sign[p] = self.kid_sign[p].saturating_add(sign);
+        if let Some((_, pg)) = t.parent_at(t.band[i] as usize, t.coords(i)) {
+            let u = t.upper(pg);
+            self.kids[u] = self.kids[u].saturating_add(1);
+            self.kid_sign[u] = self.kid_sign[u].saturating_add(sign);
         }
         let around = &mut self.around;
         t.for_each_neighbour(i, |k| {
@@ -545,8 +595,28 @@ impl State {
     /// 2 at the plane above, 3 earlier.
     #[inline]
     fn age(&self, i: usize, plane: u8) -> usize {
-        let s = self.sig[i];
+        let s = self.sig(i);
         if s == 0 { 0 } else { (s - plane) as usize }.min(3)
+    }
+
+    /// (Plane at which coefficient `i` became significant) + 1; 0 = not significant.
+    #[inline]
+    fn sig(&self, i: usize) -> u8 {
+        if self.known[i] == 0 {
+            0
+        } else {
+            bits(self.mag(i))
+        }
+    }
+
+    /// Significant children of coefficient `i` of band `j` at `g` (saturating at 255).
+    #[inline]
+    fn kids(&self, t: &Tree, j: usize, g: [usize; 3]) -> u8 {
+        if j < 3 {
+            0
+        } else {
+            self.kids[t.upper(g)]
+        }
     }
 
     /// Band class: 0 low-pass, 1 finest level (subbands 0..3), 2 coarser.
@@ -582,7 +652,8 @@ impl State {
     #[inline]
     fn lip_ctx(&self, t: &Tree, i: usize, plane: u8) -> usize {
         let b = t.band[i] as usize;
-        let p = t.parent(i);
+        let g = t.coords(i);
+        let p = t.parent_at(b, g);
         let class = if b == t.nb {
             0
         } else if p.is_none() {
@@ -592,55 +663,68 @@ impl State {
         } else {
             3
         };
-        let ps = p.map_or(0, |p| self.age(p, plane));
-        let k = (self.kids[i] as usize).min(2);
+        let ps = p.map_or(0, |(p, _)| self.age(p, plane));
+        let k = (self.kids(t, b, g) as usize).min(2);
         let q = Self::score6(self.near(i, plane).score);
-        LIP + (((class * 4 + ps) * 3 + k) * 6 + q) * 3 + self.far(t, i)
+        LIP + (((class * 4 + ps) * 3 + k) * 6 + q) * 3 + self.far(t, b, g)
     }
 
     #[inline]
     fn offspring_ctx(&self, t: &Tree, c: usize, root_age: usize, sigs: usize, plane: u8) -> usize {
-        let fine = (t.band[c] >= 3) as usize;
+        let b = t.band[c] as usize;
+        let fine = (b >= 3) as usize;
         let q = Self::score6(self.near(c, plane).score);
-        OFFSPRING + (((fine * 4 + root_age) * 4 + sigs) * 6 + q) * 3 + self.far(t, c)
+        OFFSPRING + (((fine * 4 + root_age) * 4 + sigs) * 6 + q) * 3 + self.far(t, b, t.coords(c))
     }
 
-    /// Face neighbours of `i` in its band whose set of kind `bit` (1 type A, 2 type B) was
-    /// found significant.
+    /// Face neighbours of `i` (in a subband `j ≥ 3`, at `g`) in its band whose set of kind
+    /// `bit` (1 type A, 2 type B) was found significant.
     #[inline]
-    fn near_split(&self, t: &Tree, i: usize, bit: u8) -> usize {
+    fn near_split(&self, t: &Tree, i: usize, g: [usize; 3], bit: u8) -> usize {
         let mut ns = 0;
-        t.for_each_neighbour(i, |k| ns += (self.split[k] & bit != 0) as usize);
+        t.for_each_neighbour_in(i, t.upper(g), t.up_strides(), |k| {
+            ns += (self.split[k] & bit != 0) as usize
+        });
         ns
     }
 
     #[inline]
     fn set_ctx(&self, t: &Tree, i: usize, type_b: bool, plane: u8) -> usize {
-        let coarse = (t.band[i] >= if type_b { 9 } else { 6 }) as usize;
+        let b = t.band[i] as usize;
+        let g = t.coords(i);
+        let coarse = (b >= if type_b { 9 } else { 6 }) as usize;
         let age = self.age(i, plane).min(2);
         let nc = self.near(i, plane).count;
         if type_b {
-            let k = match self.kids[i] {
+            let k = match self.kids(t, b, g) {
                 0 => 0,
                 1 | 2 => 1,
                 _ => 2,
             };
-            let ns = self.near_split(t, i, 2);
+            let ns = self.near_split(t, i, g, 2);
             SET_B
                 + ((((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k) * 5 + ns.min(4)) * 3
-                + self.far(t, i)
+                + self.far(t, b, g)
         } else {
-            let pp = t.parent(i).is_some_and(|p| self.sig[p] != 0) as usize;
-            let ns = self.near_split(t, i, 1);
+            let pp = t.parent_at(b, g).is_some_and(|(p, _)| self.known[p] != 0) as usize;
+            let ns = self.near_split(t, i, g, 1);
             SET_A
                 + ((((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp) * 5 + ns.min(4)) * 3
-                + self.far(t, i)
+                + self.far(t, b, g)
         }
+    }
+
+    /// Marks the type-A (`bit` 1) or type-B (`bit` 2) set of coefficient `i` significant.
+    #[inline]
+    fn split(&mut self, t: &Tree, i: usize, bit: u8) {
+        self.split[t.upper(t.coords(i))] |= bit;
     }
 
     #[inline]
     fn sign_ctx(&self, t: &Tree, i: usize) -> usize {
-        let ps = match t.parent(i).map(|p| self.known[p]) {
+        let b = t.band[i] as usize;
+        let g = t.coords(i);
+        let ps = match t.parent_at(b, g).map(|(p, _)| self.known[p]) {
             None | Some(0) => 0,
             Some(k) => 1 + (k >> 7) as usize,
         };
@@ -648,7 +732,8 @@ impl State {
         let neg = (nr.count as i32 - nr.sign) / 2;
         let pos = nr.count as i32 - neg;
         let ns = (pos.min(2) * 3 + neg.min(2)) as usize;
-        let ks = match self.kid_sign[i] {
+        let kid_sign = if b < 3 { 0 } else { self.kid_sign[t.upper(g)] };
+        let ks = match kid_sign {
             0 => 0,
             s if s > 0 => 1,
             _ => 2,
@@ -657,12 +742,12 @@ impl State {
     }
 
     #[inline]
-    fn refine_ctx(&self, t: &Tree, i: usize, plane: u8, mag: &[u32]) -> usize {
-        let age = (self.sig[i] - plane - 1).min(3) as usize - 1;
+    fn refine_ctx(&self, t: &Tree, i: usize, plane: u8) -> usize {
+        let age = (self.sig(i) - plane - 1).min(3) as usize - 1;
         // The bit decides |c| ≥ cut; compare the known lower bounds of the neighbours.
         let low = |k: usize| {
             let lp = (self.known[k] & 0x7F) as u32 - 1;
-            mag[k] >> lp << lp
+            self.mag(k) >> lp << lp
         };
         let cut = low(i) | (1 << plane);
         let (mut above, mut below) = (0, 0);
@@ -721,7 +806,7 @@ impl Lists {
 
 /// Bit lengths of the largest descendant and grand-descendant of every coefficient, parent
 /// subbands from the finest up, the parents of one subband in parallel.
-fn descendant_bits(t: &Tree, mag: &[u32]) -> (Vec<u8>, Vec<u8>) {
+fn descendant_bits(t: &Tree, mag: &[i32]) -> (Vec<u8>, Vec<u8>) {
     let n = t.len();
     let mut desc = vec![0u8; n];
     let mut gdesc = vec![0u8; n];
@@ -736,7 +821,7 @@ fn descendant_bits(t: &Tree, mag: &[u32]) -> (Vec<u8>, Vec<u8>) {
                 let k = t.children(p as usize, &mut kids);
                 kids[..k].iter().fold((0, 0), |(d, g), &c| {
                     let c = c as usize;
-                    (d.max(bits(mag[c]).max(desc[c])), g.max(desc[c]))
+                    (d.max(bits(mag[c] as u32).max(desc[c])), g.max(desc[c]))
                 })
             })
             .collect();
@@ -769,11 +854,14 @@ pub(crate) fn encode<S: Sink>(
             coeffs[i], weights[t.band[i] as usize]
         )));
     }
-    let mag: Vec<u32> = (0..n).into_par_iter().map(|i| wide(i) as u32).collect();
-    let top_bits = mag.par_iter().map(|&m| bits(m)).max().unwrap_or(0);
+    let mag: Vec<i32> = (0..n)
+        .into_par_iter()
+        .map(|i| wide(i) as u32 as i32)
+        .collect();
+    let top_bits = mag.par_iter().map(|&m| bits(m as u32)).max().unwrap_or(0);
     let (desc, gdesc) = descendant_bits(t, &mag);
     let top = top_bits.saturating_sub(1);
-    let mut st = State::new(n, weights, scale);
+    let mut st = State::new(t, mag, weights, scale);
     sink.table(&st.ctx);
     let mut l = Lists::new(t);
     let mut passes = Vec::new();
@@ -781,15 +869,15 @@ pub(crate) fn encode<S: Sink>(
     for plane in (0..=top).rev() {
         let nn = plane as u32;
         let old = l.lsp.len();
-        st.predict(t, &mag, &l.lsp);
+        st.predict(t, &l.lsp);
         // Sorting pass: LIP.
         let mut keep = 0;
         for r in 0..l.lip.len() {
             let i = l.lip[r] as usize;
             if plane >= st.weight(t, i) {
-                let sig = (mag[i] >> nn) & 1 != 0;
+                let sig = (st.mag(i) >> nn) & 1 != 0;
                 let c = st.lip_ctx(t, i, plane);
-                sink.about(mag[i] == 0);
+                sink.about(st.mag(i) == 0);
                 sink.put(sig, &mut st.ctx[c]);
                 if sig {
                     let neg = sign_of(i);
@@ -821,17 +909,17 @@ pub(crate) fn encode<S: Sink>(
             }
             let nk = t.children(i, &mut l.kids);
             if type_b {
-                st.split[i] |= 2;
+                st.split(t, i, 2);
                 l.lis.extend_from_slice(&l.kids[..nk]);
                 continue;
             }
-            st.split[i] |= 1;
+            st.split(t, i, 1);
             let psig = st.age(i, plane);
             let mut sigs = 0;
             for (ki, &cc) in l.kids[..nk].iter().enumerate() {
                 let c = cc as usize;
                 if plane >= st.weight(t, c) {
-                    let s = (mag[c] >> nn) & 1 != 0;
+                    let s = (st.mag(c) >> nn) & 1 != 0;
                     let x = st.offspring_ctx(
                         t,
                         c,
@@ -843,7 +931,7 @@ pub(crate) fn encode<S: Sink>(
                         },
                         plane,
                     );
-                    sink.about(mag[c] == 0);
+                    sink.about(st.mag(c) == 0);
                     sink.put(s, &mut st.ctx[x]);
                     if s {
                         sigs += 1;
@@ -878,8 +966,8 @@ pub(crate) fn encode<S: Sink>(
             if plane < st.weight(t, i) {
                 continue;
             }
-            let bit = (mag[i] >> nn) & 1 != 0;
-            let c = st.refine_ctx(t, i, plane, &mag);
+            let bit = (st.mag(i) >> nn) & 1 != 0;
+            let c = st.refine_ctx(t, i, plane);
             sink.put(bit, &mut st.ctx[c]);
             st.known[i] = (st.known[i] & 0x80) | (plane + 1);
         }
@@ -904,12 +992,11 @@ pub(crate) fn encode<S: Sink>(
     })
 }
 
-/// The decoder's state beyond [`State`]: the known magnitude bits.
+/// The decoder: [`State`] (holding the known magnitude bits), lists and source.
 struct Dec<'a, S: Source> {
     t: &'a Tree,
     st: State,
     l: Lists,
-    mag: Vec<u32>,
     src: &'a mut S,
 }
 
@@ -921,8 +1008,8 @@ impl<S: Source> Dec<'_, S> {
         if sig {
             let c = self.st.sign_ctx(self.t, i);
             let neg = self.src.get(&mut self.st.ctx[c])?;
+            self.st.mag[i] = (1u32 << plane) as i32;
             self.st.mark(self.t, i, neg, plane);
-            self.mag[i] = 1 << plane;
             self.l.lsp.push(i as u32);
         }
         Some(sig)
@@ -957,11 +1044,11 @@ impl<S: Source> Dec<'_, S> {
             let mut kids = [0u32; 27];
             let nk = t.children(i, &mut kids);
             if type_b {
-                self.st.split[i] |= 2;
+                self.st.split(t, i, 2);
                 self.l.lis.extend_from_slice(&kids[..nk]);
                 continue;
             }
-            self.st.split[i] |= 1;
+            self.st.split(t, i, 1);
             let psig = self.st.age(i, plane);
             let mut sigs = 0;
             for (ki, &cc) in kids[..nk].iter().enumerate() {
@@ -1001,24 +1088,24 @@ impl<S: Source> Dec<'_, S> {
             if plane < self.st.weight(t, i) {
                 continue;
             }
-            let c = self.st.refine_ctx(t, i, plane, &self.mag);
+            let c = self.st.refine_ctx(t, i, plane);
             if self.src.get(&mut self.st.ctx[c])? {
-                self.mag[i] |= 1 << plane;
+                self.st.mag[i] |= (1u32 << plane) as i32;
             }
             self.st.known[i] = (self.st.known[i] & 0x80) | (plane + 1);
         }
         Some(())
     }
 
-    /// Midpoint reconstruction of what is known (exact when every plane is known): only the
-    /// significant coefficients (the LSP) are non-zero.
-    fn reconstruct(&self) -> Vec<i32> {
-        let mut out = filled(self.t.len(), 0);
-        for &i in &self.l.lsp {
+    /// Midpoint reconstruction of what is known (exact when every plane is known), in the
+    /// magnitudes' own buffer: only the significant coefficients (the LSP) are non-zero.
+    fn reconstruct(self) -> Vec<i32> {
+        let Dec { t, mut st, l, .. } = self;
+        for &i in &l.lsp {
             let i = i as usize;
-            out[i] = self.st.value(self.t, i, self.mag[i]);
+            st.mag[i] = st.value(t, i);
         }
-        out
+        st.mag
     }
 }
 
@@ -1031,12 +1118,10 @@ pub(crate) fn decode<S: Source>(
     src: &mut S,
     max_passes: usize,
 ) -> Decoded {
-    let n = t.len();
     let mut d = Dec {
         t,
-        st: State::new(n, weights, scale),
+        st: State::new(t, filled(t.len(), 0), weights, scale),
         l: Lists::new(t),
-        mag: vec![0; n],
         src,
     };
     let total = pass_count(top);
@@ -1044,7 +1129,7 @@ pub(crate) fn decode<S: Source>(
     'planes: for plane in (0..=top).rev() {
         let old = d.l.lsp.len();
         if done < max_passes {
-            d.st.predict(t, &d.mag, &d.l.lsp);
+            d.st.predict(t, &d.l.lsp);
         }
         for kind in [PassKind::Sorting, PassKind::Refinement] {
             if done >= max_passes {
@@ -1061,9 +1146,10 @@ pub(crate) fn decode<S: Source>(
             done += 1;
         }
     }
+    let bytes_used = d.src.bytes_used();
     Decoded {
         coeffs: d.reconstruct(),
-        bytes_used: d.src.bytes_used(),
+        bytes_used,
         passes_complete: done,
         complete: done == total,
     }
