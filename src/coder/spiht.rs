@@ -400,10 +400,9 @@ struct State {
     /// bit 1 once the coefficient's type-A set was found significant, bit 2 its type-B set.
     split: Vec<u8>,
     /// The significant in-band face neighbours, counted by [`State::mark`] as they become
-    /// significant: `[count, recent, tag, sign]`, `recent` of them at plane `tag − 1`,
-    /// `sign` the sum of their signs (+1 positive, −1 negative) as an `i8`. Plain bytes, so
-    /// the allocation starts zeroed without being written.
-    around: Vec<[u8; 4]>,
+    /// significant: bits 0..3 their count, 3..6 how many of them at plane `tag − 1`, 6..12
+    /// `tag`, 12..16 the sum of their signs (+1 positive, −1 negative) in two's complement.
+    around: Vec<u16>,
     /// The distance prediction of the current plane ([`State::predict`]).
     pred: Prediction,
     ctx: Vec<Context>,
@@ -453,7 +452,7 @@ impl State {
             kids: vec![0; up],
             kid_sign: vec![0; up],
             split: vec![0; up],
-            around: vec![[0; 4]; n],
+            around: vec![0; n],
             ctx: vec![Context::INIT; CONTEXTS],
             w: weights.to_vec(),
         }
@@ -579,15 +578,15 @@ impl State {
             self.kid_sign[u] = self.kid_sign[u].saturating_add(sign);
         }
         let around = &mut self.around;
+        let tag = (plane as u16 + 1) << 6;
+        let sign = if neg { 0xF000 } else { 0x1000 };
         t.for_each_neighbour(i, |k| {
-            let [count, recent, tag, sum] = &mut around[k];
-            if *tag != plane + 1 {
-                *tag = plane + 1;
-                *recent = 0;
+            let mut w = around[k];
+            if w & 0x0FC0 != tag {
+                w = (w & !0x0FF8) | tag;
             }
-            *count += 1;
-            *recent += 1;
-            *sum = (*sum as i8 + sign) as u8;
+            // count + 1 and recent + 1 (each at most 6), the sign sum ± 1 in its top nibble.
+            around[k] = (w + 9).wrapping_add(sign);
         });
     }
 
@@ -635,12 +634,17 @@ impl State {
     /// The significant ones of the six face neighbours of `i` within its band.
     #[inline]
     fn near(&self, i: usize, plane: u8) -> Near {
-        let [count, recent, tag, sum] = self.around[i];
-        let recent = if tag == plane + 1 { recent } else { 0 };
+        let w = self.around[i];
+        let count = (w & 7) as usize;
+        let recent = if w & 0x0FC0 == (plane as u16 + 1) << 6 {
+            (w >> 3 & 7) as usize
+        } else {
+            0
+        };
         Near {
-            count: count as usize,
-            score: 2 * count as usize - recent as usize,
-            sign: sum as i8 as i32,
+            count,
+            score: 2 * count - recent,
+            sign: (w as i16 >> 12) as i32,
         }
     }
 
