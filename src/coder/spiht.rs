@@ -413,15 +413,16 @@ struct State {
 struct Prediction {
     /// Quantisation steps per cell (0: no prediction, every class 0).
     scale: u32,
-    /// The reconstruction of the low-pass block after `3·level` steps, x-fastest.
+    /// The reconstruction of the low-pass block after the first three steps (of the whole
+    /// grid when there are fewer), x-fastest.
     grid: Vec<i32>,
-    /// Its extent.
-    ext: [usize; 3],
-    /// 1 when the layout has three steps or more, else 0 (`V` at full resolution).
-    level: usize,
     /// Per subband: the largest `A = |8·V(centre)|` of class 0 and of class ≤ 1 (the integer
     /// square roots of `64·r²·s²` and of four times that).
     cut: Vec<[u64; 2]>,
+    /// Per subband and axis, per position in the subband: the two samples of `V` on either
+    /// side of the basis function's centre (the same one twice where the centre is a sample),
+    /// as offsets into `grid` (the coordinate times the axis' stride).
+    taps: Vec<[Vec<[u32; 2]>; 3]>,
 }
 
 /// What the face neighbours of a coefficient say.
@@ -443,9 +444,8 @@ impl State {
             pred: Prediction {
                 scale,
                 grid: Vec::new(),
-                ext: [0; 3],
-                level: 0,
                 cut: Vec::new(),
+                taps: Vec::new(),
             },
             mag,
             known: vec![0; n],
@@ -507,6 +507,23 @@ impl State {
             }
         }
         lifting::inverse_block(&mut grid, &t.layout, level);
+        if self.pred.taps.is_empty() {
+            let stride = [1, e[0], e[0] * e[1]];
+            self.pred.taps = (0..t.nb)
+                .map(|j| {
+                    let (n, a) = t.shift[j];
+                    std::array::from_fn(|b| {
+                        (0..t.bands[j].size[b])
+                            .map(|q| {
+                                let c = if b == a { 2 * q + 1 } else { q } << n[b];
+                                let tap = [c >> level, ((c + level) >> level).min(e[b] - 1)];
+                                tap.map(|v| (v * stride[b]) as u32)
+                            })
+                            .collect()
+                    })
+                })
+                .collect();
+        }
         let mut cut = std::mem::take(&mut self.pred.cut);
         if cut.is_empty() {
             let s2 = (self.pred.scale as u128).pow(2);
@@ -519,13 +536,8 @@ impl State {
                 })
                 .collect();
         }
-        self.pred = Prediction {
-            scale: self.pred.scale,
-            grid,
-            ext: e,
-            level,
-            cut,
-        };
+        self.pred.grid = grid;
+        self.pred.cut = cut;
     }
 
     /// The prediction class `P(i)` of spec/SDV.md §13.6a: 0 when the predicted distance at
@@ -537,23 +549,19 @@ impl State {
         if p.scale == 0 || j == t.nb {
             return 0;
         }
-        let (n, a) = t.shift[j];
         let start = t.bands[j].start;
-        // Per axis: the two samples of V on either side of the centre (the same one twice
-        // where the centre is a sample of V).
-        let taps = |b: usize| -> [usize; 2] {
-            let q = g[b] - start[b];
-            let c = if b == a { 2 * q + 1 } else { q } << n[b];
-            [c >> p.level, ((c + p.level) >> p.level).min(p.ext[b] - 1)]
-        };
-        let (tx, ty, tz) = (taps(0), taps(1), taps(2));
-        let mut sum = 0i64;
-        for z in tz {
-            for y in ty {
-                let row = p.ext[0] * (y + p.ext[1] * z);
-                sum += p.grid[row + tx[0]] as i64 + p.grid[row + tx[1]] as i64;
-            }
-        }
+        let tap = |b: usize| p.taps[j][b][g[b] - start[b]];
+        let ([x0, x1], [y0, y1], [z0, z1]) = (tap(0), tap(1), tap(2));
+        let v = |k: u32| p.grid[k as usize] as i64;
+        let (r00, r01, r10, r11) = (y0 + z0, y1 + z0, y0 + z1, y1 + z1);
+        let sum = v(x0 + r00)
+            + v(x1 + r00)
+            + v(x0 + r01)
+            + v(x1 + r01)
+            + v(x0 + r10)
+            + v(x1 + r10)
+            + v(x0 + r11)
+            + v(x1 + r11);
         // |V(centre)| ≤ r·s  ⇔  sum² ≤ 64·r²·s²  ⇔  |sum| ≤ isqrt(64·r²·s²), sum being
         // 8·V(centre).
         let a = sum.unsigned_abs();
