@@ -416,6 +416,11 @@ struct Prediction {
     /// The reconstruction of the low-pass block after the first three steps (of the whole
     /// grid when there are fewer), x-fastest.
     grid: Vec<i32>,
+    /// That block's extent.
+    ext: [usize; 3],
+    /// The significant coefficients inside it (the only ones that reach `grid`): index in
+    /// `grid` and coefficient index, added by [`State::mark`].
+    inside: Vec<[u32; 2]>,
     /// Per subband: the largest `A = |8·V(centre)|` of class 0 and of class ≤ 1 (the integer
     /// square roots of `64·r²·s²` and of four times that).
     cut: Vec<[u64; 2]>,
@@ -444,6 +449,8 @@ impl State {
             pred: Prediction {
                 scale,
                 grid: Vec::new(),
+                ext: t.layout.extent_after(3 * (t.nb >= 3) as usize),
+                inside: Vec::new(),
                 cut: Vec::new(),
                 taps: Vec::new(),
             },
@@ -489,22 +496,18 @@ impl State {
     /// reconstruct before this plane predicts which coefficients the thresholding zeroed
     /// (paper V.B: `|d(centre)| > r·h`). Reconstructs `V`, the low-pass block after the first
     /// three steps, once per plane; [`State::far`] classes a coefficient from it on demand.
-    fn predict(&mut self, t: &Tree, lsp: &[u32]) {
+    fn predict(&mut self, t: &Tree) {
         if self.pred.scale == 0 {
             return;
         }
-        let level = (t.layout.len() >= 3) as usize;
-        let e = t.layout.extent_after(3 * level);
+        let level = (t.nb >= 3) as usize;
+        let e = self.pred.ext;
         let mut grid = std::mem::take(&mut self.pred.grid);
         grid.clear();
         grid.resize(e[0] * e[1] * e[2], 0);
-        // Only significant coefficients (the LSP) reconstruct to non-zero values.
-        for &i in lsp {
-            let i = i as usize;
-            let [x, y, z] = t.coords(i);
-            if x < e[0] && y < e[1] && z < e[2] {
-                grid[x + e[0] * (y + e[1] * z)] = self.value(t, i);
-            }
+        // Only significant coefficients reconstruct to non-zero values.
+        for &[at, i] in &self.pred.inside {
+            grid[at as usize] = self.value(t, i as usize);
         }
         lifting::inverse_block(&mut grid, &t.layout, level);
         if self.pred.taps.is_empty() {
@@ -580,7 +583,13 @@ impl State {
     fn mark(&mut self, t: &Tree, i: usize, neg: bool, plane: u8) {
         self.known[i] = ((neg as u8) << 7) | (plane + 1);
         let sign = if neg { -1 } else { 1 };
-        if let Some((_, pg)) = t.parent_at(t.band[i] as usize, t.coords(i)) {
+        let g = t.coords(i);
+        let e = self.pred.ext;
+        if self.pred.scale != 0 && g[0] < e[0] && g[1] < e[1] && g[2] < e[2] {
+            let at = g[0] + e[0] * (g[1] + e[1] * g[2]);
+            self.pred.inside.push([at as u32, i as u32]);
+        }
+        if let Some((_, pg)) = t.parent_at(t.band[i] as usize, g) {
             let u = t.upper(pg);
             self.kids[u] = self.kids[u].saturating_add(1);
             self.kid_sign[u] = self.kid_sign[u].saturating_add(sign);
@@ -881,7 +890,7 @@ pub(crate) fn encode<S: Sink>(
     for plane in (0..=top).rev() {
         let nn = plane as u32;
         let old = l.lsp.len();
-        st.predict(t, &l.lsp);
+        st.predict(t);
         // Sorting pass: LIP.
         let mut keep = 0;
         for r in 0..l.lip.len() {
@@ -1141,7 +1150,7 @@ pub(crate) fn decode<S: Source>(
     'planes: for plane in (0..=top).rev() {
         let old = d.l.lsp.len();
         if done < max_passes {
-            d.st.predict(t, &d.l.lsp);
+            d.st.predict(t);
         }
         for kind in [PassKind::Sorting, PassKind::Refinement] {
             if done >= max_passes {
