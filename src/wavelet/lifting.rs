@@ -280,27 +280,41 @@ fn plane_steps(data: &mut [i32], dims: [usize; 3], x: Option<Step>, y: Option<St
             forward_rows(&mut rows, d);
         }
     };
-    data[..plane * ez].par_chunks_mut(plane).for_each_init(
-        || ((Vec::new(), Vec::new()), Vec::new()),
-        |(line, d), p| {
-            if inv {
-                if let Some(s) = y {
-                    y_rows(p, d, s.extent);
-                }
-                if let Some(s) = x {
-                    x_rows(p, line, s.extent);
-                }
-            } else {
-                if let Some(s) = x {
-                    x_rows(p, line, s.extent);
-                }
-                if let Some(s) = y {
-                    y_rows(p, d, s.extent);
-                }
+    let small = x
+        .or(y)
+        .is_some_and(|s| s.extent.iter().product::<usize>() < SMALL);
+    let task = |(line, d): &mut ((Vec<i32>, Vec<i32>), Vec<i32>), p: &mut [i32]| {
+        if inv {
+            if let Some(s) = y {
+                y_rows(p, d, s.extent);
             }
-        },
-    );
+            if let Some(s) = x {
+                x_rows(p, line, s.extent);
+            }
+        } else {
+            if let Some(s) = x {
+                x_rows(p, line, s.extent);
+            }
+            if let Some(s) = y {
+                y_rows(p, d, s.extent);
+            }
+        }
+    };
+    if small {
+        let mut scratch = ((Vec::new(), Vec::new()), Vec::new());
+        for p in data[..plane * ez].chunks_mut(plane) {
+            task(&mut scratch, p);
+        }
+    } else {
+        data[..plane * ez]
+            .par_chunks_mut(plane)
+            .for_each_init(|| ((Vec::new(), Vec::new()), Vec::new()), task);
+    }
 }
+
+/// A step on a block of fewer samples runs on one thread: waking the others costs more than
+/// they save (the distance prediction inverts a block of about this size every bit plane).
+const SMALL: usize = 1 << 17;
 
 /// A z step: the block's rows are gathered by y (each group is `ez` rows of `ex` samples, one
 /// per z-plane) and the groups run in parallel.
@@ -314,13 +328,19 @@ fn z_step(data: &mut [i32], dims: [usize; 3], step: Step, inv: bool) {
             g.push(row);
         }
     }
-    groups.par_iter_mut().for_each_init(Vec::new, |d, rows| {
+    let task = |d: &mut Vec<i32>, rows: &mut Vec<&mut [i32]>| {
         if inv {
             inverse_rows(rows, d);
         } else {
             forward_rows(rows, d);
         }
-    });
+    };
+    if ex * ey * ez < SMALL {
+        let mut d = Vec::new();
+        groups.iter_mut().for_each(|rows| task(&mut d, rows));
+    } else {
+        groups.par_iter_mut().for_each_init(Vec::new, task);
+    }
 }
 
 /// Applies one step (forward or inverse) to the block `step.extent` of a dense x-fastest
