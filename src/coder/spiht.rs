@@ -416,8 +416,10 @@ struct Prediction {
     /// The reconstruction of the low-pass block after the first three steps (of the whole
     /// grid when there are fewer), x-fastest.
     grid: Vec<i32>,
-    /// That block's extent.
+    /// That block's extent, and the steps before it over three (1, or 0 when there are
+    /// fewer than three steps).
     ext: [usize; 3],
+    level: usize,
     /// The significant coefficients inside it (the only ones that reach `grid`): index in
     /// `grid` and coefficient index, added by [`State::mark`].
     inside: Vec<[u32; 2]>,
@@ -428,6 +430,47 @@ struct Prediction {
     /// side of the basis function's centre (the same one twice where the centre is a sample),
     /// as offsets into `grid` (the coordinate times the axis' stride).
     taps: Vec<[Vec<[u32; 2]>; 3]>,
+}
+
+impl Prediction {
+    /// The prediction for `t` at `scale` quantisation steps per cell, before any plane: the
+    /// class cuts and the tap tables, which depend only on the layout (empty when `scale` is
+    /// 0: no prediction).
+    fn new(t: &Tree, scale: u32) -> Prediction {
+        let level = (t.nb >= 3) as usize;
+        let e = t.layout.extent_after(3 * level);
+        let stride = [1, e[0], e[0] * e[1]];
+        let bands = if scale == 0 { 0 } else { t.nb };
+        let s2 = (scale as u128).pow(2);
+        Prediction {
+            scale,
+            grid: Vec::new(),
+            ext: e,
+            level,
+            inside: Vec::new(),
+            cut: t.rad2[..bands]
+                .iter()
+                .map(|&r2| {
+                    let r = 64 * r2 as u128 * s2;
+                    [isqrt(r), isqrt(4 * r)].map(|a| a.min(u64::MAX as u128) as u64)
+                })
+                .collect(),
+            taps: (0..bands)
+                .map(|j| {
+                    let (n, a) = t.shift[j];
+                    std::array::from_fn(|b| {
+                        (0..t.bands[j].size[b])
+                            .map(|q| {
+                                let c = if b == a { 2 * q + 1 } else { q } << n[b];
+                                let tap = [c >> level, ((c + level) >> level).min(e[b] - 1)];
+                                tap.map(|v| (v * stride[b]) as u32)
+                            })
+                            .collect()
+                    })
+                })
+                .collect(),
+        }
+    }
 }
 
 /// What the face neighbours of a coefficient say.
@@ -446,14 +489,7 @@ impl State {
         let n = t.len();
         let up = t.up[0] * t.up[1] * t.up[2];
         State {
-            pred: Prediction {
-                scale,
-                grid: Vec::new(),
-                ext: t.layout.extent_after(3 * (t.nb >= 3) as usize),
-                inside: Vec::new(),
-                cut: Vec::new(),
-                taps: Vec::new(),
-            },
+            pred: Prediction::new(t, scale),
             mag,
             known: vec![0; n],
             kids: vec![0; up],
@@ -500,7 +536,6 @@ impl State {
         if self.pred.scale == 0 {
             return;
         }
-        let level = (t.nb >= 3) as usize;
         let e = self.pred.ext;
         let mut grid = std::mem::take(&mut self.pred.grid);
         grid.clear();
@@ -509,38 +544,8 @@ impl State {
         for &[at, i] in &self.pred.inside {
             grid[at as usize] = self.value(t, i as usize);
         }
-        lifting::inverse_block(&mut grid, &t.layout, level);
-        if self.pred.taps.is_empty() {
-            let stride = [1, e[0], e[0] * e[1]];
-            self.pred.taps = (0..t.nb)
-                .map(|j| {
-                    let (n, a) = t.shift[j];
-                    std::array::from_fn(|b| {
-                        (0..t.bands[j].size[b])
-                            .map(|q| {
-                                let c = if b == a { 2 * q + 1 } else { q } << n[b];
-                                let tap = [c >> level, ((c + level) >> level).min(e[b] - 1)];
-                                tap.map(|v| (v * stride[b]) as u32)
-                            })
-                            .collect()
-                    })
-                })
-                .collect();
-        }
-        let mut cut = std::mem::take(&mut self.pred.cut);
-        if cut.is_empty() {
-            let s2 = (self.pred.scale as u128).pow(2);
-            cut = t
-                .rad2
-                .iter()
-                .map(|&r2| {
-                    let r = 64 * r2 as u128 * s2;
-                    [isqrt(r), isqrt(4 * r)].map(|a| a.min(u64::MAX as u128) as u64)
-                })
-                .collect();
-        }
+        lifting::inverse_block(&mut grid, &t.layout, self.pred.level);
         self.pred.grid = grid;
-        self.pred.cut = cut;
     }
 
     /// The prediction class `P(i)` of spec/SDV.md §13.6a: 0 when the predicted distance at
