@@ -56,9 +56,11 @@ fn bench(c: &mut Criterion) {
             b.iter(|| encode(&coeffs, &layout, &opts).unwrap())
         });
         let full = encode(&coeffs, &layout, &opts).unwrap();
+        let ends = full.ends();
         let run = |bytes: usize| {
             decode(
                 &full.payload[..bytes],
+                &ends,
                 &layout,
                 full.top_plane,
                 &opts.weights,

@@ -466,8 +466,16 @@ impl Decoder {
             _ => Entropy::Arithmetic,
         };
         let weights: Vec<u8> = self.read.file.subbands.iter().map(|s| s.weight).collect();
+        let ends: Vec<usize> = self
+            .read
+            .file
+            .passes
+            .iter()
+            .map(|p| p.end as usize)
+            .collect();
         coder::decode(
             &payload[..prefix],
+            &ends,
             &self.layout,
             h.top_plane,
             &weights,

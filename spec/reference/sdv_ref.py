@@ -250,24 +250,36 @@ class Undetermined(Exception):
 class RangeDecoder:
     """Section 13.9."""
 
-    def __init__(self, payload):
+    def __init__(self, payload, ends):
         self.buf = payload
+        self.ends = ends  # the listed passes' ends (PASS)
+        self.seg = 0
         self.pos = 0
         self.started = False
         self.p = [16384] * 3294
         self.t = [0] * 3294
 
+    def end(self):
+        """E: the current segment's end, infinite past the listed passes."""
+        return self.ends[self.seg] if self.seg < len(self.ends) else float("inf")
+
     def next(self):
-        if self.pos < len(self.buf):
+        e = self.end()
+        if self.pos < e and self.pos < len(self.buf):
             b = self.buf[self.pos]
         else:
             b = 0
-            self.missing = min(self.missing + 1, 4)
+            if len(self.buf) < e:
+                self.missing = min(self.missing + 1, 4)
         self.pos += 1
         return b
 
-    def begin_pass(self):
+    def begin_pass(self, k):
+        """Pass k starts: after a listed pass k - 1, at its end."""
         self.started = False
+        self.seg = k
+        if 0 < k <= len(self.ends):
+            self.pos = self.ends[k - 1]
 
     def decode(self, ctx):
         if not self.started:
@@ -321,7 +333,7 @@ class RawDecoder:
         self.bits = bytes(out)
         self.bit = 0
 
-    def begin_pass(self):
+    def begin_pass(self, k):
         self.bit = (self.bit + 7) // 8 * 8
 
     def decode(self, ctx):
@@ -689,7 +701,8 @@ def decode(buf, max_passes=None, prefix=None, every_pass=False):
     f = parse(buf)
     head, weights, passes = f["head"], f["band"], f["passes"]
     payload = f["payload"] if prefix is None else f["payload"][:prefix]
-    coder = RangeDecoder(payload) if head["entropy"] == 0 else RawDecoder(payload)
+    ends = [end for _, _, end in passes]
+    coder = RangeDecoder(payload, ends) if head["entropy"] == 0 else RawDecoder(payload)
     st = Payload(head, weights)
     scale = steps_per_cell(head["cell"], head["quant"])
     t = head["top_plane"]
@@ -708,12 +721,12 @@ def decode(buf, max_passes=None, prefix=None, every_pass=False):
     try:
         for k in range(count):
             plane, kind = t - k // 2, k % 2
-            coder.begin_pass()
+            coder.begin_pass(k)
             if kind == 0:
-                if head["entropy"] == 0:
-                    st.predict(head, scale)
                 st.sorting(coder, plane)
             else:
+                if head["entropy"] == 0 and plane > 0:
+                    st.predict(head, scale)  # V for the next plane's sorting pass
                 st.refinement(coder, plane)
             done += 1
             if every_pass:

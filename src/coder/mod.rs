@@ -90,6 +90,13 @@ pub struct Encoded {
     pub passes: Vec<Pass>,
 }
 
+impl Encoded {
+    /// The passes' ends, as [`decode`] takes them.
+    pub fn ends(&self) -> Vec<usize> {
+        self.passes.iter().map(|p| p.end).collect()
+    }
+}
+
 /// The output of [`decode`].
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Decoded {
@@ -174,12 +181,16 @@ pub fn encode(coeffs: &[i32], layout: &Layout, opts: &CoderOptions) -> Result<En
     }
 }
 
-/// Decode a (possibly truncated) payload, at most `max_passes` passes (paper VI).
+/// Decode a (possibly truncated) payload, at most `max_passes` passes (paper VI). `ends` are
+/// the listed passes' ends (the PASS index, spec/SDV.md §7), which bound the arithmetic
+/// coder's segments (§13.9).
 ///
 /// Errors only for what no prefix of a valid stream can cause: `top_plane > 31`, bad weights,
 /// a layout that is too large.
+#[allow(clippy::too_many_arguments)]
 pub fn decode(
     payload: &[u8],
+    ends: &[usize],
     layout: &Layout,
     top_plane: u8,
     weights: &[u8],
@@ -197,7 +208,7 @@ pub fn decode(
     let max_passes = max_passes.unwrap_or(usize::MAX);
     match entropy {
         Entropy::Arithmetic => {
-            let mut src = range::Decoder::new(payload);
+            let mut src = range::Decoder::new(payload, ends);
             Ok(spiht::decode(
                 &tree, top_plane, &weights, scale, &mut src, max_passes,
             ))

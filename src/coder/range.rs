@@ -18,14 +18,16 @@
 //!   `code −= bound`, `range −= bound`; while `range < 2^24`: `range <<= 8`,
 //!   `code = (code << 8) | next byte`.
 //! * Segments: [`Encoder::flush`] picks the value in `[low, low + range)` with the most trailing
-//!   zero bits and writes it out, so a segment holds exactly `4 + (number of renormalisation
-//!   shifts)` bytes: the same number of bytes its decoder reads. A segment with no bits is
+//!   zero bits, writes it out and drops the segment's trailing zero bytes (at least three: the
+//!   range is at least 2^24), so a segment holds at most `4 + (number of renormalisation
+//!   shifts)` bytes, and its decoder reads 0 past the segment's end. A segment with no bits is
 //!   empty (zero bytes) and its decoder reads nothing. Contexts carry over between segments;
-//!   the coder state restarts.
-//! * Prefixes: past the end of the data the decoder reads 0. It counts how many of the 4 bytes
-//!   in `code` are such padding (`missing`, the low bytes), so the true code lies in
-//!   `[code, code + 256^missing − 1]`; a decision is certain when both ends give the same bit,
-//!   otherwise [`Decoder::decode`] returns `None`.
+//!   the coder state restarts. The decoder is told where each segment ends (the PASS `end`s
+//!   of spec/SDV.md §7); past the listed ends one segment runs on to the end of the data.
+//! * Prefixes: past the end of the data the decoder reads 0. Unless the data holds the whole
+//!   segment, it counts how many of the 4 bytes in `code` are such padding (`missing`, the low
+//!   bytes), so the true code lies in `[code, code + 256^missing − 1]`; a decision is certain
+//!   when both ends give the same bit, otherwise [`Decoder::decode`] returns `None`.
 
 /// Bits of probability precision.
 pub const PROB_BITS: u32 = 15;
@@ -78,6 +80,8 @@ pub struct Encoder {
     first: bool,
     started: bool,
     out: Vec<u8>,
+    /// Where the current segment's bytes start in `out`.
+    segment: usize,
 }
 
 impl Default for Encoder {
@@ -97,6 +101,7 @@ impl Encoder {
             first: true,
             started: false,
             out: Vec::new(),
+            segment: 0,
         }
     }
 
@@ -138,8 +143,9 @@ impl Encoder {
         self.low = (self.low & 0x00FF_FFFF) << 8;
     }
 
-    /// Terminate the current segment: its decoder needs no later byte. No-op if the segment
-    /// coded nothing.
+    /// Terminate the current segment: its decoder needs no later byte, and reads 0 past the
+    /// segment's last byte, so trailing zero bytes are not written. No-op if the segment coded
+    /// nothing.
     pub fn flush(&mut self) {
         if !self.started {
             return;
@@ -157,6 +163,10 @@ impl Encoder {
         for _ in 0..5 {
             self.shift_low();
         }
+        while self.out.len() > self.segment && self.out.last() == Some(&0) {
+            self.out.pop();
+        }
+        self.segment = self.out.len();
         self.low = 0;
         self.range = u32::MAX;
         self.cache = 0;
@@ -198,11 +208,17 @@ pub struct Decoder<'a> {
     window: u32,
     started: bool,
     used: usize,
+    /// The end of each listed segment (PASS `end`), the index of the current one, and its
+    /// end (`usize::MAX` past the listed ones).
+    ends: &'a [usize],
+    segment: usize,
+    end: usize,
 }
 
 impl<'a> Decoder<'a> {
-    /// A decoder at the start of `data`.
-    pub fn new(data: &'a [u8]) -> Decoder<'a> {
+    /// A decoder at the start of `data`, whose segments end at `ends` (then run on to the
+    /// end of the data).
+    pub fn new(data: &'a [u8], ends: &'a [usize]) -> Decoder<'a> {
         Decoder {
             data,
             pos: 0,
@@ -212,15 +228,22 @@ impl<'a> Decoder<'a> {
             window: 0,
             started: false,
             used: 0,
+            ends,
+            segment: 0,
+            end: ends.first().copied().unwrap_or(usize::MAX),
         }
     }
 
+    /// The next byte of the segment: past its end 0, known when the data holds the whole
+    /// segment, else counted as missing.
     #[inline]
     fn next_byte(&mut self) -> u32 {
         let b = match self.data.get(self.pos) {
-            Some(&b) => b as u32,
-            None => {
-                self.missing = (self.missing + 1).min(4);
+            Some(&b) if self.pos < self.end => b as u32,
+            _ => {
+                if self.data.len() < self.end {
+                    self.missing = (self.missing + 1).min(4);
+                }
                 0
             }
         };
@@ -252,7 +275,7 @@ impl<'a> Decoder<'a> {
             return None;
         };
         if self.pos - self.missing as usize > self.used {
-            self.used = self.need(bit, bound);
+            self.used = self.need(bit, bound).min(self.end);
         }
         if bit {
             self.code -= bound;
@@ -298,9 +321,15 @@ impl<'a> Decoder<'a> {
         self.pos - known
     }
 
-    /// End of a segment: the next decision starts the next segment.
+    /// End of a segment: the next decision starts the next segment, at this one's listed
+    /// end (where reading stopped, past the listed ones).
     pub fn end_segment(&mut self) {
         self.started = false;
+        if let Some(&end) = self.ends.get(self.segment) {
+            self.pos = end;
+        }
+        self.segment += 1;
+        self.end = self.ends.get(self.segment).copied().unwrap_or(usize::MAX);
     }
 
     /// Shortest prefix of the data on which every decision so far is certain.
@@ -359,17 +388,19 @@ mod tests {
                 ends.push(enc.len());
             }
             let data = enc.into_bytes();
-            let mut dec = Decoder::new(&data);
+            let mut dec = Decoder::new(&data, &ends);
             let mut ctx = [Context::INIT; 4];
+            let mut start = 0;
             for (s, &end) in segs.iter().zip(&ends) {
                 for &(b, c) in s {
                     assert_eq!(dec.decode(&mut ctx[c]), Some(b));
                 }
-                assert_eq!(dec.position().max(end), end, "reads past its segment");
-                if !s.is_empty() {
-                    assert_eq!(dec.position(), end);
-                }
+                // A segment ends with a non-zero byte: its trailing zeros are implied.
+                assert!(end == start || data[end - 1] != 0);
+                assert!(dec.bytes_used() <= end);
                 dec.end_segment();
+                assert_eq!(dec.position(), end);
+                start = end;
             }
             assert!(dec.bytes_used() <= data.len());
         }
@@ -380,16 +411,18 @@ mod tests {
         let segs = sample(7, 200);
         let mut enc = Encoder::new();
         let mut ctx = [Context::INIT; 4];
+        let mut ends = vec![];
         for s in &segs {
             for &(b, c) in s {
                 enc.encode(b, &mut ctx[c]);
             }
             enc.flush();
+            ends.push(enc.len());
         }
         let data = enc.into_bytes();
         let all: Vec<&Vec<(bool, usize)>> = segs.iter().collect();
-        let run = |prefix: &[u8]| -> (usize, usize) {
-            let mut dec = Decoder::new(prefix);
+        let run = |prefix: &[u8], ends: &[usize]| -> (usize, usize) {
+            let mut dec = Decoder::new(prefix, ends);
             let mut ctx = [Context::INIT; 4];
             let mut count = 0;
             for s in &all {
@@ -406,14 +439,19 @@ mod tests {
         };
         let mut last = 0;
         for len in 0..=data.len() {
-            let (count, used) = run(&data[..len]);
+            let (count, used) = run(&data[..len], &ends);
             assert!(count >= last, "a longer prefix decoded fewer bits");
             assert!(used <= len);
             // The reported need is exact: that many bytes decode the same number of bits.
-            assert_eq!(run(&data[..used]).0, count);
+            assert_eq!(run(&data[..used], &ends).0, count);
             if used > 0 {
-                assert!(run(&data[..used - 1]).0 < count);
+                assert!(run(&data[..used - 1], &ends).0 < count);
             }
+            // Listing only the segments the prefix holds (an encoder cut at a byte budget):
+            // the bits still certain are right (`run` checks) and include those segments'.
+            let whole = ends.iter().take_while(|&&e| e <= len).count();
+            let (listed, _) = run(&data[..len], &ends[..whole]);
+            assert!(listed >= segs[..whole].iter().map(|s| s.len()).sum::<usize>());
             last = count;
         }
         assert_eq!(last, segs.iter().map(|s| s.len()).sum::<usize>());

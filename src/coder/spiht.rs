@@ -49,8 +49,9 @@ const REFINE: usize = SIGN + 3 * 3 * 9 * 3;
 /// Number of contexts (spec/SDV.md §13.6).
 pub const CONTEXTS: usize = REFINE + 3 * 3 * 3 * 3;
 
-/// Decisions go to a sink: the range coder or the raw-bit deflater.
-pub(crate) trait Sink {
+/// Decisions go to a sink: the range coder or the raw-bit deflater (`Send`: a refinement
+/// pass runs beside the prediction, [`State::predict_beside`]).
+pub(crate) trait Sink: Send {
     fn put(&mut self, bit: bool, ctx: &mut Context);
     /// Terminate the current pass.
     fn end_pass(&mut self);
@@ -67,7 +68,7 @@ pub(crate) trait Sink {
 }
 
 /// Decisions come from a source; `None` when the data does not determine the bit.
-pub(crate) trait Source {
+pub(crate) trait Source: Send {
     fn get(&mut self, ctx: &mut Context) -> Option<bool>;
     fn end_pass(&mut self);
     fn bytes_used(&self) -> usize;
@@ -423,6 +424,8 @@ struct Prediction {
     /// The significant coefficients inside it (the only ones that reach `grid`): index in
     /// `grid` and coefficient index, added by [`State::mark`].
     inside: Vec<[u32; 2]>,
+    /// Scratch: `inside`'s grid indices and values when `V` is rebuilt.
+    values: Vec<(u32, i32)>,
     /// Per subband: the largest `A = |8·V(centre)|` of class 0 and of class ≤ 1 (the integer
     /// square roots of `64·r²·s²` and of four times that).
     cut: Vec<[u64; 2]>,
@@ -444,10 +447,15 @@ impl Prediction {
         let s2 = (scale as u128).pow(2);
         Prediction {
             scale,
-            grid: Vec::new(),
+            grid: if scale == 0 {
+                Vec::new()
+            } else {
+                vec![0; e[0] * e[1] * e[2]]
+            },
             ext: e,
             level,
             inside: Vec::new(),
+            values: Vec::new(),
             cut: t.rad2[..bands]
                 .iter()
                 .map(|&r2| {
@@ -529,23 +537,40 @@ impl State {
     }
 
     /// Decoder-side inference (spec/SDV.md §13.6a): the distance volume both sides can
-    /// reconstruct before this plane predicts which coefficients the thresholding zeroed
-    /// (paper V.B: `|d(centre)| > r·h`). Reconstructs `V`, the low-pass block after the first
-    /// three steps, once per plane; [`State::far`] classes a coefficient from it on demand.
-    fn predict(&mut self, t: &Tree) {
+    /// reconstruct predicts which coefficients the thresholding zeroed (paper V.B:
+    /// `|d(centre)| > r·h`). `V` starts at 0; after the sorting pass of a plane, the values
+    /// known then are scattered into the low-pass block after the first three steps, whose
+    /// inverse runs on another thread beside `pass` (that plane's refinement pass, which does
+    /// not read `V`); the next plane's sorting pass classes coefficients from it on demand
+    /// ([`State::far`]).
+    fn predict_beside<R: Send>(
+        &mut self,
+        t: &Tree,
+        pass: impl FnOnce(&mut State) -> R + Send,
+    ) -> R {
         if self.pred.scale == 0 {
-            return;
+            return pass(self);
         }
-        let e = self.pred.ext;
+        // Only significant coefficients reconstruct to non-zero values: their values now,
+        // before `pass` refines them.
+        let mut values = std::mem::take(&mut self.pred.values);
+        values.clear();
+        values.extend((self.pred.inside.iter()).map(|&[at, i]| (at, self.value(t, i as usize))));
         let mut grid = std::mem::take(&mut self.pred.grid);
-        grid.clear();
-        grid.resize(e[0] * e[1] * e[2], 0);
-        // Only significant coefficients reconstruct to non-zero values.
-        for &[at, i] in &self.pred.inside {
-            grid[at as usize] = self.value(t, i as usize);
-        }
-        lifting::inverse_block(&mut grid, &t.layout, self.pred.level);
+        let level = self.pred.level;
+        let (_, r) = rayon::join(
+            || {
+                grid.fill(0);
+                for &(at, v) in &values {
+                    grid[at as usize] = v;
+                }
+                lifting::inverse_block(&mut grid, &t.layout, level)
+            },
+            || pass(self),
+        );
         self.pred.grid = grid;
+        self.pred.values = values;
+        r
     }
 
     /// The prediction class `P(i)` of spec/SDV.md §13.6a: 0 when the predicted distance at
@@ -895,7 +920,6 @@ pub(crate) fn encode<S: Sink>(
     for plane in (0..=top).rev() {
         let nn = plane as u32;
         let old = l.lsp.len();
-        st.predict(t);
         // Sorting pass: LIP.
         let mut keep = 0;
         for r in 0..l.lip.len() {
@@ -986,16 +1010,23 @@ pub(crate) fn encode<S: Sink>(
         if sink.written() > max_bytes {
             break;
         }
-        // Refinement pass.
-        for &e in &l.lsp[..old] {
-            let i = e as usize;
-            if plane < st.weight(t, i) {
-                continue;
+        // Refinement pass, beside the next plane's prediction.
+        let mut refine = |st: &mut State| {
+            for &e in &l.lsp[..old] {
+                let i = e as usize;
+                if plane < st.weight(t, i) {
+                    continue;
+                }
+                let bit = (st.mag(i) >> nn) & 1 != 0;
+                let c = st.refine_ctx(t, i, plane);
+                sink.put(bit, &mut st.ctx[c]);
+                st.known[i] = (st.known[i] & 0x80) | (plane + 1);
             }
-            let bit = (st.mag(i) >> nn) & 1 != 0;
-            let c = st.refine_ctx(t, i, plane);
-            sink.put(bit, &mut st.ctx[c]);
-            st.known[i] = (st.known[i] & 0x80) | (plane + 1);
+        };
+        if plane > 0 {
+            st.predict_beside(t, refine);
+        } else {
+            refine(&mut st);
         }
         sink.end_pass();
         passes.push(Pass {
@@ -1107,20 +1138,30 @@ impl<S: Source> Dec<'_, S> {
         Some(())
     }
 
-    fn refinement(&mut self, plane: u8, old: usize) -> Option<()> {
-        let t = self.t;
-        for k in 0..old {
-            let i = self.l.lsp[k] as usize;
-            if plane < self.st.weight(t, i) {
-                continue;
+    /// The refinement pass of `plane` over the first `old` coefficients of the LSP; beside
+    /// the next plane's prediction when `next` ([`State::predict_beside`]).
+    fn refinement(&mut self, plane: u8, old: usize, next: bool) -> Option<()> {
+        let Dec { t, st, l, src } = self;
+        let t = *t;
+        let mut refine = |st: &mut State| {
+            for &i in &l.lsp[..old] {
+                let i = i as usize;
+                if plane < st.weight(t, i) {
+                    continue;
+                }
+                let c = st.refine_ctx(t, i, plane);
+                if src.get(&mut st.ctx[c])? {
+                    st.mag[i] |= (1u32 << plane) as i32;
+                }
+                st.known[i] = (st.known[i] & 0x80) | (plane + 1);
             }
-            let c = self.st.refine_ctx(t, i, plane);
-            if self.src.get(&mut self.st.ctx[c])? {
-                self.st.mag[i] |= (1u32 << plane) as i32;
-            }
-            self.st.known[i] = (self.st.known[i] & 0x80) | (plane + 1);
+            Some(())
+        };
+        if next {
+            st.predict_beside(t, refine)
+        } else {
+            refine(st)
         }
-        Some(())
     }
 
     /// Midpoint reconstruction of what is known (exact when every plane is known), in the
@@ -1154,16 +1195,16 @@ pub(crate) fn decode<S: Source>(
     let mut done = 0;
     'planes: for plane in (0..=top).rev() {
         let old = d.l.lsp.len();
-        if done < max_passes {
-            d.st.predict(t);
-        }
         for kind in [PassKind::Sorting, PassKind::Refinement] {
             if done >= max_passes {
                 break 'planes;
             }
             let ok = match kind {
                 PassKind::Sorting => d.sorting(plane),
-                PassKind::Refinement => d.refinement(plane, old),
+                // The next plane's prediction is needed if its sorting pass will run.
+                PassKind::Refinement => {
+                    d.refinement(plane, old, plane > 0 && done + 1 < max_passes)
+                }
             };
             if ok.is_none() {
                 break 'planes;
@@ -1484,6 +1525,7 @@ mod report {
             let t1 = std::time::Instant::now();
             let dd = crate::coder::decode(
                 &a.payload,
+                &a.ends(),
                 &l,
                 a.top_plane,
                 &w,

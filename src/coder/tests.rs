@@ -133,7 +133,17 @@ fn sq_err(a: &[i32], b: &[i32]) -> f64 {
 }
 
 fn dec(e: &Encoded, l: &Layout, bytes: usize, w: &[u8], ent: Entropy) -> Decoded {
-    decode(&e.payload[..bytes], l, e.top_plane, w, SCALE, ent, None).unwrap()
+    decode(
+        &e.payload[..bytes],
+        &e.ends(),
+        l,
+        e.top_plane,
+        w,
+        SCALE,
+        ent,
+        None,
+    )
+    .unwrap()
 }
 
 #[test]
@@ -225,7 +235,17 @@ fn check_prefixes(c: &[i32], l: &Layout, ent: Entropy, stride: usize) {
             d.passes_complete > k,
             "{ent:?}: pass {k} not complete at its end"
         );
-        let by_passes = decode(&e.payload, l, e.top_plane, &[], SCALE, ent, Some(k + 1)).unwrap();
+        let by_passes = decode(
+            &e.payload,
+            &e.ends(),
+            l,
+            e.top_plane,
+            &[],
+            SCALE,
+            ent,
+            Some(k + 1),
+        )
+        .unwrap();
         assert_eq!(by_passes.passes_complete, k + 1);
         if d.passes_complete == k + 1 {
             assert_eq!(d.coeffs, by_passes.coeffs, "{ent:?} pass {k}");
@@ -334,7 +354,17 @@ fn weights_round_trip_and_reorder() {
             }
         }
         // Wrong weights length is an error.
-        assert!(decode(&e.payload, &l, e.top_plane, &w[1..], SCALE, ent, None).is_err());
+        assert!(decode(
+            &e.payload,
+            &e.ends(),
+            &l,
+            e.top_plane,
+            &w[1..],
+            SCALE,
+            ent,
+            None
+        )
+        .is_err());
     }
     // A weighted magnitude beyond 32 bits is an error, not a wrap.
     let mut big = vec![0i32; c.len()];
@@ -351,7 +381,7 @@ fn weights_round_trip_and_reorder() {
 #[test]
 fn bad_arguments_are_errors() {
     let l = Layout::new([9, 7, 5], 3).unwrap();
-    assert!(decode(&[], &l, 32, &[], SCALE, Entropy::Arithmetic, None).is_err());
+    assert!(decode(&[], &[], &l, 32, &[], SCALE, Entropy::Arithmetic, None).is_err());
     assert!(encode(&[0; 10], &l, &CoderOptions::default()).is_err());
     let bad = CoderOptions {
         weights: vec![40; l.len() + 1],
@@ -367,10 +397,17 @@ fn garbage_decodes_without_panic() {
     for k in 0..40 {
         let bytes: Vec<u8> = (0..r.below(3000)).map(|_| r.next() as u8).collect();
         let top = (k % 32) as u8;
+        // Segment ends anywhere in the data, in order, as a PASS index may list them.
+        let mut ends: Vec<usize> = (0..r.below(8))
+            .map(|_| r.below(bytes.len() as u64 + 1) as usize)
+            .collect();
+        ends.sort();
         for ent in [Entropy::Arithmetic, Entropy::RawDeflate] {
-            let d = decode(&bytes, &l, top, &[], SCALE, ent, None).unwrap();
-            assert_eq!(d.coeffs.len(), 17 * 13 * 11);
-            assert!(d.bytes_used <= bytes.len());
+            for ends in [&[][..], &ends] {
+                let d = decode(&bytes, ends, &l, top, &[], SCALE, ent, None).unwrap();
+                assert_eq!(d.coeffs.len(), 17 * 13 * 11);
+                assert!(d.bytes_used <= bytes.len());
+            }
         }
     }
 }
@@ -607,6 +644,7 @@ fn distance_prediction_pays_on_a_thresholded_field() {
     assert!(p.payload.len() < q.payload.len());
     let d = decode(
         &p.payload,
+        &p.ends(),
         &l,
         p.top_plane,
         &[],
@@ -620,6 +658,7 @@ fn distance_prediction_pays_on_a_thresholded_field() {
     let half = p.passes[p.passes.len() / 2];
     let d = decode(
         &p.payload[..half.end],
+        &p.ends(),
         &l,
         p.top_plane,
         &[],
@@ -630,6 +669,7 @@ fn distance_prediction_pays_on_a_thresholded_field() {
     .unwrap();
     let e = decode(
         &p.payload,
+        &p.ends(),
         &l,
         p.top_plane,
         &[],
