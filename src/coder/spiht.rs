@@ -558,16 +558,17 @@ impl State {
         values.extend((self.pred.inside.iter()).map(|&[at, i]| (at, self.value(t, i as usize))));
         let mut grid = std::mem::take(&mut self.pred.grid);
         let level = self.pred.level;
-        let (_, r) = rayon::join(
-            || {
+        // The pass runs on this thread, the inverse on the pool's.
+        let r = rayon::in_place_scope(|s| {
+            s.spawn(|_| {
                 grid.fill(0);
                 for &(at, v) in &values {
                     grid[at as usize] = v;
                 }
-                lifting::inverse_block(&mut grid, &t.layout, level)
-            },
-            || pass(self),
-        );
+                lifting::inverse_block(&mut grid, &t.layout, level);
+            });
+            pass(self)
+        });
         self.pred.grid = grid;
         self.pred.values = values;
         r
