@@ -354,11 +354,9 @@ fn accept(base: &[u8], sphere_vol: &Volume<f32>) -> Vec<(&'static str, &'static 
     c[h].1[2..4].copy_from_slice(&0x0100u16.to_le_bytes()); // ignorable flag bit 8
     c[h].1[61] = 7; // reserved, ignored in a newer minor
     c[h].1.extend_from_slice(&[0xAB; 8]); // appended HEAD field
-    let b = find(&c, b"BAND");
-    c[b].1[2] = 1; // BAND reserved, ignored
     v.push((
         "minor_plus_one.sdv",
-        "version 1.1: HEAD of 72 bytes, flag bit 8, non-zero reserved fields",
+        "version 1.1: HEAD of 72 bytes, flag bit 8, non-zero reserved HEAD bytes",
         join(&c),
     ));
     let data_len = split(base).last().unwrap().1.len();
@@ -457,8 +455,8 @@ fn fail(base: &[u8]) -> Vec<(&'static str, &'static str, &'static str, Vec<u8>)>
     v.push((
         "xband.sdv",
         "Invalid",
-        "BAND entry 2 start differs from the layout",
-        edit(base, b"BAND", |d| d[2 * 28 + 4] ^= 1),
+        "BAND one weight too many",
+        edit(base, b"BAND", |d| d.push(0)),
     ));
     v.push((
         "xband_weight.sdv",
@@ -470,13 +468,7 @@ fn fail(base: &[u8]) -> Vec<(&'static str, &'static str, &'static str, Vec<u8>)>
         "xband_length.sdv",
         "Invalid",
         "BAND one entry short",
-        edit(base, b"BAND", |d| d.truncate(d.len() - 28)),
-    ));
-    v.push((
-        "xpass_sequence.sdv",
-        "Invalid",
-        "PASS entry 2 has the wrong plane",
-        edit(base, b"PASS", |d| d[16] -= 1),
+        edit(base, b"BAND", |d| d.truncate(d.len() - 1)),
     ));
     v.push((
         "xpass_end.sdv",
@@ -493,7 +485,7 @@ fn fail(base: &[u8]) -> Vec<(&'static str, &'static str, &'static str, Vec<u8>)>
         "Invalid",
         "PASS entry 4 end below entry 3",
         edit(base, b"PASS", |d| {
-            d[36..40].copy_from_slice(&0u32.to_le_bytes())
+            d[16..20].copy_from_slice(&0u32.to_le_bytes())
         }),
     ));
     let mut b = base.to_vec();

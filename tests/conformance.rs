@@ -131,7 +131,8 @@ fn every_vector_class_is_present() {
         "xorder.sdv",
         "xdims_overflow.sdv",
         "xband.sdv",
-        "xpass_sequence.sdv",
+        "xband_weight.sdv",
+        "xpass_decrease.sdv",
     ] {
         assert!(names.contains(&want), "{want} missing from the manifest");
     }

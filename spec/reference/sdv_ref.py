@@ -110,11 +110,11 @@ def parse(buf):
             if length < 64 or length > 4096:
                 raise invalid(f"HEAD: length {length}")
         elif name == "BAND":
-            want = 28 * (head["steps"] + 1)
+            want = head["steps"] + 1
             if length != want:
                 raise invalid(f"BAND: length {length}, expected {want}")
         elif name == "PASS":
-            if length % 8 != 0 or length > 16 * (head["top_plane"] + 1):
+            if length % 4 != 0 or length > 8 * (head["top_plane"] + 1):
                 raise invalid(f"PASS: length {length}")
         elif name != "DATA":
             if length > MAX_CHUNK:
@@ -207,36 +207,26 @@ def parse_head(d):
 
 
 def parse_band(d, head):
-    S = head["steps"]
-    weights = []
-    for j in range(S + 1):
-        axis, w, res = struct.unpack_from("<BBH", d, 28 * j)
-        start = struct.unpack_from("<3I", d, 28 * j + 4)
-        size = struct.unpack_from("<3I", d, 28 * j + 16)
-        if (axis, start, size) != head["regions"][j]:
-            raise invalid(f"BAND: entry {j} differs from the layout")
+    """Section 6: one weight per subband, then the low-pass block (the regions are the
+    layout's, section 12)."""
+    weights = list(d)
+    for j, w in enumerate(weights):
         if w > 31:
             raise invalid(f"BAND: entry {j} weight {w}")
-        if res and head["minor"] == 0:
-            raise invalid(f"BAND: entry {j} reserved not zero")
-        weights.append(w)
     return weights
 
 
 def parse_pass(d, head):
+    """Section 7: entry i is the end of pass i (plane t - i // 2, kind i % 2)."""
     t = head["top_plane"]
     out = []
     prev = 0
-    for i in range(len(d) // 8):
-        plane, kind, res, end = struct.unpack_from("<BBHI", d, 8 * i)
-        if plane != t - i // 2 or kind != i % 2:
-            raise invalid(f"PASS: entry {i} out of sequence")
-        if res and head["minor"] == 0:
-            raise invalid(f"PASS: entry {i} reserved not zero")
+    for i in range(len(d) // 4):
+        (end,) = struct.unpack_from("<I", d, 4 * i)
         if end < prev:
             raise invalid(f"PASS: entry {i} end decreases")
         prev = end
-        out.append((plane, kind, end))
+        out.append((t - i // 2, i % 2, end))
     return out
 
 

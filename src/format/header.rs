@@ -13,10 +13,10 @@ pub const VERSION_MINOR: u8 = 0;
 pub const HEAD_LEN: usize = 64;
 /// Largest HEAD data length a newer minor version may use (spec §5).
 pub const HEAD_MAX_LEN: usize = 4096;
-/// Bytes of one BAND entry (spec §6).
-pub const BAND_ENTRY_LEN: usize = 28;
-/// Bytes of one PASS entry (spec §7).
-pub const PASS_ENTRY_LEN: usize = 8;
+/// Bytes of one BAND entry, the subband's weight (spec §6).
+pub const BAND_ENTRY_LEN: usize = 1;
+/// Bytes of one PASS entry, the pass's end (spec §7).
+pub const PASS_ENTRY_LEN: usize = 4;
 
 /// `entropy`: adaptive binary arithmetic coder (spec §5).
 pub const ENTROPY_ARITHMETIC: u8 = 0;
@@ -83,8 +83,8 @@ pub struct Header {
     pub flags: u16,
 }
 
-/// One BAND entry (spec §6): a subband of the layout, or the low-pass block when
-/// `axis == LOWPASS_AXIS`.
+/// A subband of the layout, or the low-pass block when `axis == LOWPASS_AXIS`, with its
+/// weight: BAND (spec §6) stores the weight; the region is the layout's (section 12).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SubbandEntry {
     pub axis: u8,
@@ -94,7 +94,8 @@ pub struct SubbandEntry {
     pub size: [u32; 3],
 }
 
-/// One PASS entry (spec §7): a coding pass and the payload offset where it ends.
+/// A coding pass and the payload offset where it ends: PASS (spec §7) stores the end; entry
+/// `i` is pass `i` of the canonical sequence ([`check_passes`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PassEntry {
     pub plane: u8,
@@ -287,35 +288,23 @@ impl SubbandEntry {
     }
 }
 
-/// The BAND data (spec §6, Table 3).
+/// The BAND data (spec §6): the weights, one byte per entry.
 pub(crate) fn encode_band(entries: &[SubbandEntry]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(entries.len() * BAND_ENTRY_LEN);
-    for e in entries {
-        out.extend_from_slice(&[e.axis, e.weight, 0, 0]);
-        for v in e.start.iter().chain(&e.size) {
-            out.extend_from_slice(&v.to_le_bytes());
-        }
-    }
-    out
+    entries.iter().map(|e| e.weight).collect()
 }
 
-/// Parses BAND data whose length is a multiple of [`BAND_ENTRY_LEN`].
-pub(crate) fn decode_band(b: &[u8], minor: u8) -> Result<Vec<SubbandEntry>> {
-    let mut out = Vec::with_capacity(b.len() / BAND_ENTRY_LEN);
-    for (i, e) in b.chunks_exact(BAND_ENTRY_LEN).enumerate() {
-        if !newer_minor(minor) && u16_at(e, 2) != 0 {
-            return Err(Error::invalid(format!(
-                "BAND entry {i}: reserved bytes are not zero"
-            )));
-        }
-        out.push(SubbandEntry {
-            axis: e[0],
-            weight: e[1],
-            start: [u32_at(e, 4), u32_at(e, 8), u32_at(e, 12)],
-            size: [u32_at(e, 16), u32_at(e, 20), u32_at(e, 24)],
-        });
+/// Parses BAND data of one weight per entry of `layout`'s table, each at most
+/// [`MAX_WEIGHT`].
+pub(crate) fn decode_band(b: &[u8], layout: &Layout) -> Result<Vec<SubbandEntry>> {
+    if let Some(i) = b.iter().position(|&w| w > MAX_WEIGHT) {
+        return Err(Error::invalid(format!(
+            "BAND entry {i}: weight {} is more than {MAX_WEIGHT}",
+            b[i]
+        )));
     }
-    Ok(out)
+    let table = SubbandEntry::table(layout, b);
+    check_subbands(&table, layout)?;
+    Ok(table)
 }
 
 /// Checks that the table is exactly [`SubbandEntry::table`] of `layout` up to weights, and
@@ -359,32 +348,22 @@ pub fn check_subbands(entries: &[SubbandEntry], layout: &Layout) -> Result<()> {
     Ok(())
 }
 
-/// The PASS data (spec §7, Table 4).
+/// The PASS data (spec §7): each pass's end, `u32`.
 pub(crate) fn encode_pass(entries: &[PassEntry]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(entries.len() * PASS_ENTRY_LEN);
-    for e in entries {
-        out.extend_from_slice(&[e.plane, e.kind, 0, 0]);
-        out.extend_from_slice(&e.end.to_le_bytes());
-    }
-    out
+    entries.iter().flat_map(|e| e.end.to_le_bytes()).collect()
 }
 
-/// Parses PASS data whose length is a multiple of [`PASS_ENTRY_LEN`].
-pub(crate) fn decode_pass(b: &[u8], minor: u8) -> Result<Vec<PassEntry>> {
-    let mut out = Vec::with_capacity(b.len() / PASS_ENTRY_LEN);
-    for (i, e) in b.chunks_exact(PASS_ENTRY_LEN).enumerate() {
-        if !newer_minor(minor) && u16_at(e, 2) != 0 {
-            return Err(Error::invalid(format!(
-                "PASS entry {i}: reserved bytes are not zero"
-            )));
-        }
-        out.push(PassEntry {
-            plane: e[0],
-            kind: e[1],
-            end: u32_at(e, 4),
-        });
-    }
-    Ok(out)
+/// Parses PASS data whose length is a multiple of [`PASS_ENTRY_LEN`]: entry `i` is pass `i`
+/// of the sequence for `top_plane` ([`check_passes`] then checks the ends).
+pub(crate) fn decode_pass(b: &[u8], top_plane: u8) -> Vec<PassEntry> {
+    b.chunks_exact(PASS_ENTRY_LEN)
+        .enumerate()
+        .map(|(i, e)| PassEntry {
+            plane: top_plane.saturating_sub((i / 2) as u8),
+            kind: (i % 2) as u8,
+            end: u32_at(e, 0),
+        })
+        .collect()
 }
 
 /// Most passes a file with `top_plane` can have: sorting and refinement per plane.

@@ -243,8 +243,8 @@ fn admit(st: &State, tag: ChunkTag, len: u32, present: &[u8], at: &str) -> Resul
             let steps = st.header.as_ref().map_or(0, |(h, _)| h.steps as usize);
             (len as usize != BAND_ENTRY_LEN * (steps + 1)).then(|| {
                 format!(
-                    "BAND data length {len}: steps = {steps} needs {} entries of \
-                     {BAND_ENTRY_LEN} bytes (one per step and the low-pass block)",
+                    "BAND data length {len}: steps = {steps} needs {} weights (one per step \
+                     and the low-pass block)",
                     steps + 1
                 )
             })
@@ -282,7 +282,6 @@ fn admit(st: &State, tag: ChunkTag, len: u32, present: &[u8], at: &str) -> Resul
 
 /// Parses and checks the data of a chunk whose CRC matched, adding it to `st`.
 fn accept(st: &mut State, tag: ChunkTag, data: &[u8], at: &str) -> Result<()> {
-    let minor = st.header.as_ref().map_or(0, |(h, _)| h.version_minor);
     match tag {
         HEAD => {
             let h = Header::decode(data)?;
@@ -290,17 +289,17 @@ fn accept(st: &mut State, tag: ChunkTag, data: &[u8], at: &str) -> Result<()> {
             st.header = Some((h, layout));
         }
         BAND => {
-            let e = header::decode_band(data, minor)?;
-            if let Some((_, layout)) = &st.header {
-                header::check_subbands(&e, layout)?;
-            }
-            st.subbands = Some(e);
+            let Some((_, layout)) = &st.header else {
+                return Err(Error::invalid(format!("{at}: BAND must come after HEAD")));
+            };
+            st.subbands = Some(header::decode_band(data, layout)?);
         }
         PASS => {
-            let p = header::decode_pass(data, minor)?;
-            if let Some((h, _)) = &st.header {
-                header::check_passes(&p, h.top_plane)?;
-            }
+            let Some((h, _)) = &st.header else {
+                return Err(Error::invalid(format!("{at}: PASS must come after HEAD")));
+            };
+            let p = header::decode_pass(data, h.top_plane);
+            header::check_passes(&p, h.top_plane)?;
             st.passes = Some(p);
         }
         META => {

@@ -128,11 +128,14 @@ fn layout_of_the_bytes() {
     assert_eq!(b[20..24], 7u32.to_le_bytes()); // dims[0] at HEAD offset 4
     assert_eq!(b[16 + 56], 4); // steps at HEAD offset 56
     let band = 8 + FRAMING + HEAD_LEN;
-    assert_eq!(b[band..band + 8], [140, 0, 0, 0, b'B', b'A', b'N', b'D']);
-    // The low-pass entry: axis 255 and weight 4.
-    let low = band + 8 + 4 * BAND_ENTRY_LEN;
-    assert_eq!(b[low..low + 2], [LOWPASS_AXIS, 4]);
-    let total = 8 + 5 * FRAMING + HEAD_LEN + 140 + 7 * 8 + f.meta.unwrap().len() + 36;
+    assert_eq!(b[band..band + 8], [5, 0, 0, 0, b'B', b'A', b'N', b'D']);
+    // The weights; the low-pass block's last.
+    assert_eq!(b[band + 8..band + 13], [0, 1, 2, 3, 4]);
+    let pass = band + 8 + 5 * BAND_ENTRY_LEN + 4;
+    assert_eq!(b[pass..pass + 8], [28, 0, 0, 0, b'P', b'A', b'S', b'S']);
+    // Each entry is the pass's end.
+    assert_eq!(b[pass + 8..pass + 12], f.passes[0].end.to_le_bytes());
+    let total = 8 + 5 * FRAMING + HEAD_LEN + 5 + 7 * 4 + f.meta.unwrap().len() + 36;
     assert_eq!(b.len(), total);
 }
 
@@ -257,29 +260,24 @@ fn subband_table() {
     let bad = |edit: &dyn Fn(&mut Vec<SubbandEntry>), needle: &str| {
         let mut f = sample();
         edit(&mut f.subbands);
-        invalid(&write(&f), needle);
         match f.validate() {
             Err(Error::Invalid(m)) => assert!(m.contains(needle), "{m}"),
             other => panic!("{other:?}"),
         }
+        f
     };
-    bad(&|s| s[1].axis = 0, "axis");
+    // BAND stores only weights: a table that differs from the layout cannot be written, and
+    // is refused before writing.
+    let f = bad(&|s| s[1].axis = 0, "axis");
+    assert_eq!(read(&write(&f)).unwrap().file.subbands, sample().subbands);
     bad(&|s| s[4].axis = 2, "axis");
     bad(&|s| s[2].start[2] += 1, "tile");
     bad(&|s| s[4].size[0] -= 1, "tile");
-    bad(&|s| s[3].weight = 32, "weight");
+    let f = bad(&|s| s[3].weight = 32, "weight");
+    invalid(&write(&f), "BAND entry 3: weight 32");
     // A count that does not match steps is caught by the BAND length.
-    let mut f = sample();
-    f.subbands.pop();
-    invalid(&write(&f), "steps = 4 needs 5 entries");
-    match f.validate() {
-        Err(Error::Invalid(m)) => assert!(m.contains("entries"), "{m}"),
-        other => panic!("{other:?}"),
-    }
-    // Reserved bytes of an entry.
-    let mut c = chunks(&sample());
-    c[1].1[2] = 1;
-    invalid(&build(&c), "BAND entry 0: reserved");
+    let f = bad(&|s| s.truncate(4), "entries");
+    invalid(&write(&f), "steps = 4 needs 5 weights");
 }
 
 #[test]
@@ -291,9 +289,23 @@ fn pass_index() {
     };
     bad(&|f| f.passes[3].end = 4, "end 4 is before");
     bad(&|f| f.passes[6].end = 37, "beyond the DATA length 36");
-    bad(&|f| f.passes[0].plane = 2, "PASS entry 0: plane 2");
-    bad(&|f| f.passes[2].plane = 3, "PASS entry 2: plane 3");
-    bad(&|f| f.passes[1].kind = 0, "kind");
+    // PASS stores only ends: entry i is pass i of the sequence, and an in-memory index out of
+    // sequence is refused before writing.
+    let seq = |edit: &dyn Fn(&mut SdvFile), needle: &str| {
+        let mut f = sample();
+        edit(&mut f);
+        match f.validate() {
+            Err(Error::Invalid(m)) => assert!(m.contains(needle), "{m}"),
+            other => panic!("{other:?}"),
+        }
+    };
+    seq(&|f| f.passes[0].plane = 2, "PASS entry 0: plane 2");
+    seq(&|f| f.passes[2].plane = 3, "PASS entry 2: plane 3");
+    seq(&|f| f.passes[1].kind = 0, "kind");
+    assert_eq!(
+        read(&write(&sample())).unwrap().file.passes,
+        sample().passes
+    );
     bad(
         &|f| {
             f.passes.push(PassEntry {
@@ -307,11 +319,8 @@ fn pass_index() {
                 end: 36,
             });
         },
-        "PASS data length 72",
+        "PASS data length 36",
     );
-    let mut c = chunks(&sample());
-    c[2].1[3] = 1;
-    invalid(&build(&c), "PASS entry 0: reserved");
 }
 
 #[test]
