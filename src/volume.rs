@@ -21,10 +21,42 @@ pub const MAX_SAMPLES: usize = 1 << 31;
 /// `n` copies of `value`, written by all threads. A large fresh allocation costs a page
 /// fault per 4 KiB page on first touch (several microseconds each on a virtual machine);
 /// writing it in parallel takes those faults on every core at once, before the sequential
-/// stages that would otherwise take them one by one.
+/// stages that would otherwise take them one by one, and on Linux the buffer asks for huge
+/// pages ([`huge_pages`]), which need a 512th of the faults.
 pub fn filled<T: Copy + Send + Sync>(n: usize, value: T) -> Vec<T> {
     use rayon::prelude::*;
-    rayon::iter::repeat_n(value, n).collect()
+    let mut v = Vec::with_capacity(n);
+    huge_pages(v.spare_capacity_mut());
+    rayon::iter::repeat_n(value, n).collect_into_vec(&mut v);
+    v
+}
+
+/// Asks the kernel to back the 2 MiB-aligned part of `buf` with transparent huge pages when
+/// `buf` spans at least two: one first-touch fault per 2 MiB instead of per 4 KiB. Advice
+/// only: the contents and the outcome do not depend on it.
+fn huge_pages<T>(buf: &mut [std::mem::MaybeUninit<T>]) {
+    #[cfg(target_os = "linux")]
+    {
+        const HUGE: usize = 2 << 20;
+        const MADV_HUGEPAGE: std::ffi::c_int = 14;
+        extern "C" {
+            fn madvise(
+                addr: *mut std::ffi::c_void,
+                len: usize,
+                advice: std::ffi::c_int,
+            ) -> std::ffi::c_int;
+        }
+        let start = buf.as_mut_ptr() as usize;
+        let end = start + std::mem::size_of_val(buf);
+        let (a, b) = (start.next_multiple_of(HUGE), end / HUGE * HUGE);
+        if b >= a + 2 * HUGE {
+            // SAFETY: [a, b) lies inside `buf`, memory this process owns; madvise with
+            // MADV_HUGEPAGE changes no contents, and its result is only advice.
+            unsafe { madvise(a as *mut std::ffi::c_void, b - a, MADV_HUGEPAGE) };
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = buf;
 }
 
 /// A regular grid: sample `(i, j, k)` sits at `origin + h * (i, j, k)`.

@@ -499,11 +499,11 @@ impl State {
         State {
             pred: Prediction::new(t, scale),
             mag,
-            known: vec![0; n],
+            known: filled(n, 0),
             kids: vec![0; up],
             kid_sign: vec![0; up],
             split: vec![0; up],
-            around: vec![0; n],
+            around: filled(n, 0),
             ctx: vec![Context::INIT; CONTEXTS],
             w: weights.to_vec(),
         }
