@@ -22,7 +22,7 @@ pub const MAX_SAMPLES: usize = 1 << 31;
 /// fault per 4 KiB page on first touch (several microseconds each on a virtual machine);
 /// writing it in parallel takes those faults on every core at once, before the sequential
 /// stages that would otherwise take them one by one, and on Linux the buffer asks for huge
-/// pages ([`huge_pages`]), which need a 512th of the faults.
+/// pages (`huge_pages`), which need a 512th of the faults.
 pub fn filled<T: Copy + Send + Sync>(n: usize, value: T) -> Vec<T> {
     use rayon::prelude::*;
     let mut v = Vec::with_capacity(n);
