@@ -293,8 +293,8 @@ pub(crate) fn encode_band(entries: &[SubbandEntry]) -> Vec<u8> {
     entries.iter().map(|e| e.weight).collect()
 }
 
-/// Parses BAND data of one weight per entry of `layout`'s table, each at most
-/// [`MAX_WEIGHT`].
+/// Parses BAND data of one weight per entry of `layout`'s table (its length checked when the
+/// chunk was admitted), each at most [`MAX_WEIGHT`]; the regions are the layout's.
 pub(crate) fn decode_band(b: &[u8], layout: &Layout) -> Result<Vec<SubbandEntry>> {
     if let Some(i) = b.iter().position(|&w| w > MAX_WEIGHT) {
         return Err(Error::invalid(format!(
@@ -302,9 +302,7 @@ pub(crate) fn decode_band(b: &[u8], layout: &Layout) -> Result<Vec<SubbandEntry>
             b[i]
         )));
     }
-    let table = SubbandEntry::table(layout, b);
-    check_subbands(&table, layout)?;
-    Ok(table)
+    Ok(SubbandEntry::table(layout, b))
 }
 
 /// Checks that the table is exactly [`SubbandEntry::table`] of `layout` up to weights, and
