@@ -125,7 +125,8 @@ impl Reciprocal {
     }
 }
 
-/// The hierarchy of a layout, flattened: band and in-band neighbours of every coefficient.
+/// The hierarchy of a layout: the band and in-band neighbours of every coefficient follow
+/// from three small tables, one entry per position along each axis ([`Tree::first_high`]).
 pub(crate) struct Tree {
     dims: [usize; 3],
     /// Division by `dims[0]` and by `dims[1]`.
@@ -136,11 +137,11 @@ pub(crate) struct Tree {
     /// The low-pass block.
     low: Band,
     nb: usize,
-    /// Band of each coefficient: subband index, or `nb` for the low-pass block.
-    band: Vec<u8>,
-    /// Face neighbours inside the same band: bit `2a` the one at −1 along axis `a`, bit
-    /// `2a + 1` the one at +1.
-    nbr: Vec<u8>,
+    /// Per axis `a` and position `p` along it: the first step on axis `a` whose high half
+    /// holds `p` (`nb` if none does). Steps cycle through the axes and each shrinks only
+    /// its own, so the coefficient at `g` belongs to the band of the first step that puts
+    /// it in a high half: the least of the three entries ([`Tree::band_at`]).
+    first_high: [Vec<u8>; 3],
     /// The layout (for the inverse transform of the distance prediction).
     layout: Layout,
     /// Per subband: the steps before it on each axis (`Layout::steps_before`) and its axis.
@@ -155,7 +156,7 @@ pub(crate) struct Tree {
 impl Tree {
     pub(crate) fn new(layout: &Layout) -> Result<Tree> {
         let dims = layout.dims;
-        let n = dims[0]
+        dims[0]
             .checked_mul(dims[1])
             .and_then(|v| v.checked_mul(dims[2]))
             .filter(|&v| v < (1 << 31))
@@ -180,8 +181,13 @@ impl Tree {
                 }
             })
             .collect();
+        let mut first_high = dims.map(|d| vec![nb as u8; d]);
+        for (j, b) in bands.iter().enumerate() {
+            let a = layout.steps[j].axis;
+            first_high[a][b.start[a]..b.start[a] + b.size[a]].fill(j as u8);
+        }
         let lp = layout.lowpass();
-        let mut tree = Tree {
+        Ok(Tree {
             dims,
             per_row: Reciprocal::new(dims[0] as u32),
             per_plane: Reciprocal::new(dims[1] as u32),
@@ -191,8 +197,7 @@ impl Tree {
                 size: lp.size,
             },
             nb,
-            band: filled(n, nb as u8),
-            nbr: filled(n, 0),
+            first_high,
             layout: layout.clone(),
             shift: (0..nb)
                 .map(|j| (layout.steps_before(j), layout.steps[j].axis))
@@ -206,9 +211,7 @@ impl Tree {
                 })
                 .collect(),
             up: layout.extent_after(3.min(nb)),
-        };
-        tree.fill_rows();
-        Ok(tree)
+        })
     }
 
     /// Position of coefficient `i` (indices are below 2^31; the divisions by the row and
@@ -223,71 +226,54 @@ impl Tree {
         [x as usize, y as usize, z as usize]
     }
 
-    /// Band and in-band face neighbours of every coefficient, row segment by row segment,
-    /// the planes in parallel.
-    fn fill_rows(&mut self) {
-        let [dx, dy, _] = self.dims;
-        let nb = self.nb;
-        let mut all: Vec<(u8, Band)> = (0..nb).map(|j| (j as u8, self.bands[j])).collect();
-        all.push((nb as u8, self.low));
-        let plane = dx * dy;
-        self.band
-            .par_chunks_mut(plane)
-            .zip(self.nbr.par_chunks_mut(plane))
-            .enumerate()
-            .for_each(|(z, (band, nbr))| {
-                for &(j, b) in &all {
-                    let Some(pz) = z.checked_sub(b.start[2]).filter(|&p| p < b.size[2]) else {
-                        continue;
-                    };
-                    let [sx, sy, sz] = b.size;
-                    for py in 0..sy {
-                        let at = b.start[0] + dx * (b.start[1] + py);
-                        let row = at..at + sx;
-                        band[row.clone()].fill(j);
-                        let yz = ((py > 0) as u8) << 2
-                            | ((py + 1 < sy) as u8) << 3
-                            | ((pz > 0) as u8) << 4
-                            | ((pz + 1 < sz) as u8) << 5;
-                        let m = &mut nbr[row.clone()];
-                        m.fill(yz | 3);
-                        m[0] &= !1;
-                        m[sx - 1] &= !2;
-                    }
-                }
-            });
+    /// Band of the coefficient at `g`: subband index, or `nb` for the low-pass block.
+    #[inline]
+    fn band_at(&self, g: [usize; 3]) -> usize {
+        let f = &self.first_high;
+        f[0][g[0]].min(f[1][g[1]]).min(f[2][g[2]]) as usize
+    }
+
+    /// Band of coefficient `i` ([`Tree::band_at`]).
+    #[inline]
+    fn band(&self, i: usize) -> usize {
+        self.band_at(self.coords(i))
     }
 
     pub(crate) fn len(&self) -> usize {
-        self.band.len()
+        self.dims.iter().product()
     }
 
-    /// Calls `f` with each face neighbour of coefficient `i` inside its band (from `nbr`).
-    #[inline]
-    fn for_each_neighbour(&self, i: usize, f: impl FnMut(usize)) {
-        let offs = [1, self.dims[0], self.dims[0] * self.dims[1]];
-        self.for_each_neighbour_in(i, i, offs, f);
-    }
-
-    /// Calls `f` with each face neighbour inside the band of coefficient `i`, as an index
-    /// `at ± offs[a]` (`at`, `offs`: `i` and the strides of an array other than the volume).
+    /// Calls `f` with each face neighbour inside its band of the coefficient at `g` (index
+    /// `i`), as an index `at ± offs[a]` (`at`, `offs`: `i` and the strides of the volume or
+    /// of another array). A neighbour along axis `a` shares the band when the least of the
+    /// three [`Tree::first_high`] entries is unchanged by the step along `a`.
     #[inline]
     fn for_each_neighbour_in(
         &self,
-        i: usize,
+        g: [usize; 3],
         at: usize,
         offs: [usize; 3],
         mut f: impl FnMut(usize),
     ) {
-        let mask = self.nbr[i];
+        let h = &self.first_high;
+        let s = [h[0][g[0]], h[1][g[1]], h[2][g[2]]];
+        let band = s[0].min(s[1]).min(s[2]);
         for (a, &off) in offs.iter().enumerate() {
-            if mask & (1 << (2 * a)) != 0 {
+            let rest = s[(a + 1) % 3].min(s[(a + 2) % 3]);
+            if g[a] > 0 && h[a][g[a] - 1].min(rest) == band {
                 f(at - off);
             }
-            if mask & (2 << (2 * a)) != 0 {
+            if g[a] + 1 < self.dims[a] && h[a][g[a] + 1].min(rest) == band {
                 f(at + off);
             }
         }
+    }
+
+    /// Calls `f` with each face neighbour in its band of coefficient `i` at `g`.
+    #[inline]
+    fn for_each_neighbour(&self, i: usize, g: [usize; 3], f: impl FnMut(usize)) {
+        let offs = [1, self.dims[0], self.dims[0] * self.dims[1]];
+        self.for_each_neighbour_in(g, i, offs, f);
     }
 
     /// The parent of the coefficient of band `j` at `g` (follows `Layout::parent`): for
@@ -305,8 +291,7 @@ impl Tree {
     /// The parent of coefficient `i` ([`Tree::parent_at`]).
     #[cfg(test)]
     fn parent(&self, i: usize) -> Option<usize> {
-        self.parent_at(self.band[i] as usize, self.coords(i))
-            .map(|(p, _)| p)
+        self.parent_at(self.band(i), self.coords(i)).map(|(p, _)| p)
     }
 
     /// Index in the block of extent `up` of a coefficient there (one of subband 3 or coarser,
@@ -342,10 +327,10 @@ impl Tree {
     /// count. Follows `Layout::children`.
     #[inline]
     fn children(&self, i: usize, out: &mut [u32; 27]) -> usize {
-        let j = self.band[i] as usize;
+        let g = self.coords(i);
+        let j = self.band_at(g);
         let me = self.bands[j];
         let kid = self.bands[j - 3];
-        let g = self.coords(i);
         let mut lo = [0; 3];
         let mut hi = [0; 3];
         for a in 0..3 {
@@ -450,7 +435,7 @@ impl Prediction {
             grid: if scale == 0 {
                 Vec::new()
             } else {
-                vec![0; e[0] * e[1] * e[2]]
+                filled(e[0] * e[1] * e[2], 0)
             },
             ext: e,
             level,
@@ -500,9 +485,9 @@ impl State {
             pred: Prediction::new(t, scale),
             mag,
             known: filled(n, 0),
-            kids: vec![0; up],
-            kid_sign: vec![0; up],
-            split: vec![0; up],
+            kids: filled(up, 0),
+            kid_sign: filled(up, 0),
+            split: filled(up, 0),
             around: filled(n, 0),
             ctx: vec![Context::INIT; CONTEXTS],
             w: weights.to_vec(),
@@ -515,25 +500,10 @@ impl State {
         self.mag[i] as u32
     }
 
-    /// The reconstruction of coefficient `i` (spec/SDV.md §13.8) from its weighted magnitude
-    /// (bits below the lowest known plane ignored).
+    /// The reconstruction of coefficient `i` (spec/SDV.md §13.8, [`midpoint`]).
     #[inline]
     fn value(&self, t: &Tree, i: usize) -> i32 {
-        let m = self.mag(i);
-        let k = self.known[i];
-        if k == 0 {
-            return 0;
-        }
-        let plane = (k & 0x7F) as u32 - 1;
-        let w = self.weight(t, i) as u32;
-        let base = ((m >> plane << plane) >> w) as i64;
-        let m = if plane > w {
-            base + (1i64 << (plane - w - 1))
-        } else {
-            base
-        };
-        let v = if k & 0x80 != 0 { -m } else { m };
-        v.clamp(i32::MIN as i64, i32::MAX as i64) as i32
+        midpoint(self.mag(i), self.known[i], self.weight(t, i))
     }
 
     /// Decoder-side inference (spec/SDV.md §13.6a): the distance volume both sides can
@@ -605,7 +575,7 @@ impl State {
 
     #[inline]
     fn weight(&self, t: &Tree, i: usize) -> u8 {
-        self.w[t.band[i] as usize]
+        self.w[t.band(i)]
     }
 
     /// Coefficient `i` became significant at `plane` with sign `neg` (its magnitude's top
@@ -620,7 +590,7 @@ impl State {
             let at = g[0] + e[0] * (g[1] + e[1] * g[2]);
             self.pred.inside.push([at as u32, i as u32]);
         }
-        if let Some((_, pg)) = t.parent_at(t.band[i] as usize, g) {
+        if let Some((_, pg)) = t.parent_at(t.band_at(g), g) {
             let u = t.upper(pg);
             self.kids[u] = self.kids[u].saturating_add(1);
             self.kid_sign[u] = self.kid_sign[u].saturating_add(sign);
@@ -628,7 +598,7 @@ impl State {
         let around = &mut self.around;
         let tag = (plane as u16 + 1) << 6;
         let sign = if neg { 0xF000 } else { 0x1000 };
-        t.for_each_neighbour(i, |k| {
+        t.for_each_neighbour(i, g, |k| {
             let mut w = around[k];
             if w & 0x0FC0 != tag {
                 w = (w & !0x0FF8) | tag;
@@ -668,8 +638,7 @@ impl State {
 
     /// Band class: 0 low-pass, 1 finest level (subbands 0..3), 2 coarser.
     #[inline]
-    fn class3(t: &Tree, i: usize) -> usize {
-        let b = t.band[i] as usize;
+    fn class3(t: &Tree, b: usize) -> usize {
         if b == t.nb {
             0
         } else if b < 3 {
@@ -703,8 +672,8 @@ impl State {
 
     #[inline]
     fn lip_ctx(&self, t: &Tree, i: usize, plane: u8) -> usize {
-        let b = t.band[i] as usize;
         let g = t.coords(i);
+        let b = t.band_at(g);
         let p = t.parent_at(b, g);
         let class = if b == t.nb {
             0
@@ -723,18 +692,19 @@ impl State {
 
     #[inline]
     fn offspring_ctx(&self, t: &Tree, c: usize, root_age: usize, sigs: usize, plane: u8) -> usize {
-        let b = t.band[c] as usize;
+        let g = t.coords(c);
+        let b = t.band_at(g);
         let fine = (b >= 3) as usize;
         let q = Self::score6(self.near(c, plane).score);
-        OFFSPRING + (((fine * 4 + root_age) * 4 + sigs) * 6 + q) * 3 + self.far(t, b, t.coords(c))
+        OFFSPRING + (((fine * 4 + root_age) * 4 + sigs) * 6 + q) * 3 + self.far(t, b, g)
     }
 
-    /// Face neighbours of `i` (in a subband `j ≥ 3`, at `g`) in its band whose set of kind
+    /// Face neighbours of the coefficient at `g` (in a subband `j ≥ 3`) in its band whose set of kind
     /// `bit` (1 type A, 2 type B) was found significant.
     #[inline]
-    fn near_split(&self, t: &Tree, i: usize, g: [usize; 3], bit: u8) -> usize {
+    fn near_split(&self, t: &Tree, g: [usize; 3], bit: u8) -> usize {
         let mut ns = 0;
-        t.for_each_neighbour_in(i, t.upper(g), t.up_strides(), |k| {
+        t.for_each_neighbour_in(g, t.upper(g), t.up_strides(), |k| {
             ns += (self.split[k] & bit != 0) as usize
         });
         ns
@@ -742,8 +712,8 @@ impl State {
 
     #[inline]
     fn set_ctx(&self, t: &Tree, i: usize, type_b: bool, plane: u8) -> usize {
-        let b = t.band[i] as usize;
         let g = t.coords(i);
+        let b = t.band_at(g);
         let coarse = (b >= if type_b { 9 } else { 6 }) as usize;
         let age = self.age(i, plane).min(2);
         let nc = self.near(i, plane).count;
@@ -753,13 +723,13 @@ impl State {
                 1 | 2 => 1,
                 _ => 2,
             };
-            let ns = self.near_split(t, i, g, 2);
+            let ns = self.near_split(t, g, 2);
             SET_B
                 + ((((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k) * 5 + ns.min(4)) * 3
                 + self.far(t, b, g)
         } else {
             let pp = t.parent_at(b, g).is_some_and(|(p, _)| self.known[p] != 0) as usize;
-            let ns = self.near_split(t, i, g, 1);
+            let ns = self.near_split(t, g, 1);
             SET_A
                 + ((((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp) * 5 + ns.min(4)) * 3
                 + self.far(t, b, g)
@@ -774,8 +744,8 @@ impl State {
 
     #[inline]
     fn sign_ctx(&self, t: &Tree, i: usize) -> usize {
-        let b = t.band[i] as usize;
         let g = t.coords(i);
+        let b = t.band_at(g);
         let ps = match t.parent_at(b, g).map(|(p, _)| self.known[p]) {
             None | Some(0) => 0,
             Some(k) => 1 + (k >> 7) as usize,
@@ -790,7 +760,7 @@ impl State {
             s if s > 0 => 1,
             _ => 2,
         };
-        SIGN + ((Self::class3(t, i) * 3 + ps) * 9 + ns) * 3 + ks
+        SIGN + ((Self::class3(t, b) * 3 + ps) * 9 + ns) * 3 + ks
     }
 
     #[inline]
@@ -803,7 +773,8 @@ impl State {
         };
         let cut = low(i) | (1 << plane);
         let (mut above, mut below) = (0, 0);
-        t.for_each_neighbour(i, |k| {
+        let g = t.coords(i);
+        t.for_each_neighbour(i, g, |k| {
             if self.known[k] != 0 {
                 if low(k) >= cut {
                     above += 1;
@@ -812,8 +783,28 @@ impl State {
                 }
             }
         });
-        REFINE + ((Self::class3(t, i) * 3 + age) * 3 + above.min(2)) * 3 + below.min(2)
+        REFINE + ((Self::class3(t, t.band_at(g)) * 3 + age) * 3 + above.min(2)) * 3 + below.min(2)
     }
+}
+
+/// The reconstruction of spec/SDV.md §13.8 of a coefficient of weighted magnitude `m` (bits
+/// below the lowest known plane ignored), known state `k` ([`State::known`]) and weight `w`:
+/// the midpoint of the interval its known bits leave.
+#[inline]
+fn midpoint(m: u32, k: u8, w: u8) -> i32 {
+    if k == 0 {
+        return 0;
+    }
+    let plane = (k & 0x7F) as u32 - 1;
+    let w = w as u32;
+    let base = ((m >> plane << plane) >> w) as i64;
+    let m = if plane > w {
+        base + (1i64 << (plane - w - 1))
+    } else {
+        base
+    };
+    let v = if k & 0x80 != 0 { -m } else { m };
+    v.clamp(i32::MIN as i64, i32::MAX as i64) as i32
 }
 
 /// Bit length of `v` (0 for 0).
@@ -896,14 +887,15 @@ pub(crate) fn encode<S: Sink>(
     max_bytes: usize,
 ) -> Result<Encoded> {
     let n = t.len();
-    let wide = |i: usize| (coeffs[i].unsigned_abs() as u64) << weights[t.band[i] as usize];
+    let wide = |i: usize| (coeffs[i].unsigned_abs() as u64) << weights[t.band(i)];
     if let Some(i) = (0..n)
         .into_par_iter()
         .find_first(|&i| wide(i) > u32::MAX as u64)
     {
         return Err(Error::TooLarge(format!(
             "coder: coefficient {} at index {i} shifted by weight {} exceeds 32 bits",
-            coeffs[i], weights[t.band[i] as usize]
+            coeffs[i],
+            weights[t.band(i)]
         )));
     }
     let mag: Vec<i32> = (0..n)
@@ -996,7 +988,7 @@ pub(crate) fn encode<S: Sink>(
                 }
                 l.lip.push(cc);
             }
-            if t.band[i] >= 6 {
+            if t.band(i) >= 6 {
                 l.lis.push(i as u32 | TYPE_B);
             }
         }
@@ -1130,7 +1122,7 @@ impl<S: Source> Dec<'_, S> {
                 }
                 self.l.lip.push(cc);
             }
-            if t.band[i] >= 6 {
+            if t.band(i) >= 6 {
                 self.l.lis.push(i as u32 | TYPE_B);
             }
         }
@@ -1167,12 +1159,28 @@ impl<S: Source> Dec<'_, S> {
 
     /// Midpoint reconstruction of what is known (exact when every plane is known), in the
     /// magnitudes' own buffer: only the significant coefficients (the LSP) are non-zero.
+    /// The arrays are read in order, a run of coefficients per task.
     fn reconstruct(self) -> Vec<i32> {
-        let Dec { t, mut st, l, .. } = self;
-        for &i in &l.lsp {
-            let i = i as usize;
-            st.mag[i] = st.value(t, i);
-        }
+        const RUN: usize = 1 << 16;
+        let Dec { t, mut st, .. } = self;
+        let (known, w) = (&st.known, &st.w);
+        st.mag
+            .par_chunks_mut(RUN)
+            .zip(known.par_chunks(RUN))
+            .enumerate()
+            .for_each(|(r, (mag, known))| {
+                // Most coefficients are not significant: skip runs of 32 at a time.
+                for (q, (mag, known)) in mag.chunks_mut(32).zip(known.chunks(32)).enumerate() {
+                    if known.iter().fold(0, |a, &k| a | k) == 0 {
+                        continue;
+                    }
+                    for (o, (m, &k)) in mag.iter_mut().zip(known).enumerate() {
+                        if k != 0 {
+                            *m = midpoint(*m as u32, k, w[t.band(r * RUN + q * 32 + o)]);
+                        }
+                    }
+                }
+            });
         st.mag
     }
 }
@@ -1192,6 +1200,7 @@ pub(crate) fn decode<S: Source>(
         l: Lists::new(t),
         src,
     };
+
     let total = pass_count(top);
     let mut done = 0;
     'planes: for plane in (0..=top).rev() {
@@ -1261,6 +1270,54 @@ mod tests {
     }
 
     #[test]
+    fn band_and_neighbours_follow_the_layout_regions() {
+        for (dims, steps) in [
+            ([37, 20, 29], 9),
+            ([9, 7, 5], 3),
+            ([16, 16, 16], 12),
+            ([5, 3, 11], 4),
+        ] {
+            let l = Layout::new(dims, steps).unwrap();
+            let t = Tree::new(&l).unwrap();
+            let mut regions: Vec<_> = (0..l.len()).map(|j| l.subband(j)).collect();
+            regions.push(l.lowpass());
+            let region = |g: [usize; 3]| {
+                let inside = |r: &crate::wavelet::layout::Region, g: [usize; 3]| {
+                    (0..3).all(|a| g[a] >= r.start[a] && g[a] < r.start[a] + r.size[a])
+                };
+                let found: Vec<usize> = (0..regions.len())
+                    .filter(|&j| inside(&regions[j], g))
+                    .collect();
+                assert_eq!(found.len(), 1, "{g:?} lies in regions {found:?}");
+                found[0]
+            };
+            let strides = [1, dims[0], dims[0] * dims[1]];
+            for i in 0..t.len() {
+                let g = t.coords(i);
+                let b = region(g);
+                assert_eq!(t.band(i), b, "{dims:?} {g:?}");
+                let mut want = Vec::new();
+                for a in 0..3 {
+                    for d in [-1isize, 1] {
+                        let mut h = g;
+                        let p = g[a] as isize + d;
+                        if p < 0 || p as usize >= dims[a] {
+                            continue;
+                        }
+                        h[a] = p as usize;
+                        if region(h) == b {
+                            want.push((i as isize + d * strides[a] as isize) as usize);
+                        }
+                    }
+                }
+                let mut got = Vec::new();
+                t.for_each_neighbour(i, g, |k| got.push(k));
+                assert_eq!(got, want, "{dims:?} {g:?}");
+            }
+        }
+    }
+
+    #[test]
     fn tree_matches_layout_children_and_parents() {
         for (dims, steps) in [([37, 20, 29], 9), ([9, 7, 5], 3), ([16, 16, 16], 12)] {
             let l = Layout::new(dims, steps).unwrap();
@@ -1273,7 +1330,7 @@ mod tests {
                     for y in 0..b.size[1] {
                         for x in 0..b.size[0] {
                             let i = t.index(b.start, [x, y, z]);
-                            assert_eq!(t.band[i] as usize, j);
+                            assert_eq!(t.band(i), j);
                             match l.parent(j, [x, y, z]) {
                                 None => assert_eq!(t.parent(i), None),
                                 Some(p) => assert_eq!(
@@ -1310,7 +1367,7 @@ mod tests {
                 seen[i as usize] += 1;
             }
             assert!(seen.iter().all(|&s| s == 1), "{dims:?}");
-            assert!(lis.iter().all(|&i| t.band[i as usize] >= 3));
+            assert!(lis.iter().all(|&i| t.band(i as usize) >= 3));
         }
     }
 }
