@@ -246,8 +246,8 @@ class RangeDecoder:
         self.seg = 0
         self.pos = 0
         self.started = False
-        self.p = [16384] * 3294
-        self.t = [0] * 3294
+        self.p = [16384] * 4284
+        self.t = [0] * 4284
 
     def end(self):
         """E: the current segment's end, infinite past the listed passes."""
@@ -466,7 +466,7 @@ class Payload:
         else:
             cls = 3
         pa = self.age(par, n) if par >= 0 else 0
-        return (((cls * 4 + pa) * 3 + min(self.kids[i], 2)) * 6 + self.qsum(i, n)) * 3 + self.far[i]
+        return (((cls * 4 + pa) * 3 + min(self.kids[i], 2)) * 6 + self.qsum(i, n)) * 4 + self.far[i]
 
     def ctx_sign(self, i):
         cp = sum(1 for k in self.nbrs[i] if self.sig[k] and not self.neg[k])
@@ -478,7 +478,7 @@ class Payload:
             y = 2 if self.neg[par] else 1
         ks = self.ksign[i]
         z = 0 if ks == 0 else (1 if ks > 0 else 2)
-        return 2970 + ((self.cl3(i) * 3 + y) * 9 + 3 * min(cp, 2) + min(cm, 2)) * 3 + z
+        return 3960 + ((self.cl3(i) * 3 + y) * 9 + 3 * min(cp, 2) + min(cm, 2)) * 3 + z
 
     def ctx_set(self, i, typ, n):
         b = self.band[i]
@@ -488,15 +488,15 @@ class Payload:
             v = 1 if par >= 0 and self.sig[par] else 0
             na = sum(self.splitA[k] for k in self.nbrs[i])
             c = self.count_sig(i)
-            return 1440 + ((((u * 3 + min(self.age(i, n), 2)) * 4 + min(c, 3)) * 2 + v) * 5
-                           + min(na, 4)) * 3 + self.far[i]
+            return 1920 + ((((u * 3 + min(self.age(i, n), 2)) * 4 + min(c, 3)) * 2 + v) * 5
+                           + min(na, 4)) * 4 + self.far[i]
         u = 1 if b >= 9 else 0
         kd = self.kids[i]
         x = 0 if kd == 0 else (1 if kd <= 2 else 2)
         nb = sum(self.splitB[k] for k in self.nbrs[i])
         c = self.count_sig(i)
-        return 2160 + ((((u * 3 + min(self.age(i, n), 2)) * 3 + min(c, 2)) * 3 + x) * 5
-                       + min(nb, 4)) * 3 + self.far[i]
+        return 2880 + ((((u * 3 + min(self.age(i, n), 2)) * 3 + min(c, 2)) * 3 + x) * 5
+                       + min(nb, 4)) * 4 + self.far[i]
 
     def ctx_refine(self, i, n):
         cut = self.M[i] + (1 << n)
@@ -508,7 +508,7 @@ class Payload:
                 else:
                     b += 1
         r = min(self.sig[i] - n - 1, 3) - 1
-        return 3213 + ((self.cl3(i) * 3 + r) * 3 + min(a, 2)) * 3 + min(b, 2)
+        return 4203 + ((self.cl3(i) * 3 + r) * 3 + min(a, 2)) * 3 + min(b, 2)
 
     def mark(self, i, n, s):
         self.sig[i] = n + 1
@@ -529,7 +529,8 @@ class Payload:
         r = np.array(self.rad2, dtype=object)[np.array(self.band)[self.pred_index]] * (64 * scale * scale)
         a2 = a.astype(object) ** 2
         far = np.zeros(self.n, dtype=np.int64)
-        far[self.pred_index] = [0 if x <= y else 2 if x > 4 * y else 1 for x, y in zip(a2, r)]
+        far[self.pred_index] = [0 if 4 * x <= y else 1 if x <= y else 2 if x <= 4 * y else 3
+                                for x, y in zip(a2, r)]
         self.far = far.tolist()
 
     # -- passes (13.4)
@@ -569,8 +570,8 @@ class Payload:
                     if n >= self.w[c]:
                         f = 1 if self.band[c] >= 3 else 0
                         g = 3 if (found == 0 and ci == last) else min(found, 2)
-                        ctx = 864 + (((f * 4 + self.age(i, n)) * 4 + g) * 6
-                                     + self.qsum(c, n)) * 3 + self.far[c]
+                        ctx = 1152 + (((f * 4 + self.age(i, n)) * 4 + g) * 6
+                                      + self.qsum(c, n)) * 4 + self.far[c]
                         s = dec.decode(ctx)
                         if s:
                             sg = dec.decode(self.ctx_sign(c))

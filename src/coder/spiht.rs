@@ -39,12 +39,12 @@ use rayon::prelude::*;
 const TYPE_B: u32 = 1 << 31;
 
 // Context indices (every context starts at `Context::INIT`). Significance and set decisions
-// are split three ways by the distance prediction ([`State::predict`]).
+// are split four ways by the distance prediction ([`State::far`]).
 const LIP: usize = 0;
-const OFFSPRING: usize = LIP + 4 * 4 * 3 * 6 * 3;
-const SET_A: usize = OFFSPRING + 2 * 4 * 4 * 6 * 3;
-const SET_B: usize = SET_A + 2 * 3 * 4 * 2 * 5 * 3;
-const SIGN: usize = SET_B + 2 * 3 * 3 * 3 * 5 * 3;
+const OFFSPRING: usize = LIP + 4 * 4 * 3 * 6 * 4;
+const SET_A: usize = OFFSPRING + 2 * 4 * 4 * 6 * 4;
+const SET_B: usize = SET_A + 2 * 3 * 4 * 2 * 5 * 4;
+const SIGN: usize = SET_B + 2 * 3 * 3 * 3 * 5 * 4;
 const REFINE: usize = SIGN + 3 * 3 * 9 * 3;
 /// Number of contexts (spec/SDV.md §13.6).
 pub const CONTEXTS: usize = REFINE + 3 * 3 * 3 * 3;
@@ -411,9 +411,9 @@ struct Prediction {
     inside: Vec<[u32; 2]>,
     /// Scratch: `inside`'s grid indices and values when `V` is rebuilt.
     values: Vec<(u32, i32)>,
-    /// Per subband: the largest `A = |8·V(centre)|` of class 0 and of class ≤ 1 (the integer
-    /// square roots of `64·r²·s²` and of four times that).
-    cut: Vec<[u64; 2]>,
+    /// Per subband: the largest `A = |8·V(centre)|` of class 0, of class ≤ 1 and of class ≤ 2
+    /// (the integer square roots of a quarter of `64·r²·s²`, of it and of four times it).
+    cut: Vec<[u64; 3]>,
     /// Per subband and axis, per position in the subband: the two samples of `V` on either
     /// side of the basis function's centre (the same one twice where the centre is a sample),
     /// as offsets into `grid` (the coordinate times the axis' stride).
@@ -445,7 +445,7 @@ impl Prediction {
                 .iter()
                 .map(|&r2| {
                     let r = 64 * r2 as u128 * s2;
-                    [isqrt(r), isqrt(4 * r)].map(|a| a.min(u64::MAX as u128) as u64)
+                    [isqrt(r / 4), isqrt(r), isqrt(4 * r)].map(|a| a.min(u64::MAX as u128) as u64)
                 })
                 .collect(),
             taps: (0..bands)
@@ -544,9 +544,10 @@ impl State {
         r
     }
 
-    /// The prediction class `P(i)` of spec/SDV.md §13.6a: 0 when the predicted distance at
-    /// the centre of `i`'s basis function is at most its support radius (the threshold would
-    /// keep it), 2 beyond twice the radius, else 1; 0 in the low-pass block.
+    /// The prediction class `P(i)` of spec/SDV.md §13.6a, from the predicted distance at the
+    /// centre of `i`'s basis function against its support radius: 0 within half the radius, 1
+    /// within the radius (the threshold would keep it in either), 2 within twice the radius,
+    /// 3 beyond; 0 in the low-pass block.
     #[inline]
     fn far(&self, t: &Tree, j: usize, g: [usize; 3]) -> usize {
         let p = &self.pred;
@@ -569,8 +570,8 @@ impl State {
         // |V(centre)| ≤ r·s  ⇔  sum² ≤ 64·r²·s²  ⇔  |sum| ≤ isqrt(64·r²·s²), sum being
         // 8·V(centre).
         let a = sum.unsigned_abs();
-        let [c0, c1] = p.cut[j];
-        (a > c0) as usize + (a > c1) as usize
+        let [c0, c1, c2] = p.cut[j];
+        (a > c0) as usize + (a > c1) as usize + (a > c2) as usize
     }
 
     #[inline]
@@ -687,7 +688,7 @@ impl State {
         let ps = p.map_or(0, |(p, _)| self.age(p, plane));
         let k = (self.kids(t, b, g) as usize).min(2);
         let q = Self::score6(self.near(i, plane).score);
-        LIP + (((class * 4 + ps) * 3 + k) * 6 + q) * 3 + self.far(t, b, g)
+        LIP + (((class * 4 + ps) * 3 + k) * 6 + q) * 4 + self.far(t, b, g)
     }
 
     #[inline]
@@ -696,7 +697,7 @@ impl State {
         let b = t.band_at(g);
         let fine = (b >= 3) as usize;
         let q = Self::score6(self.near(c, plane).score);
-        OFFSPRING + (((fine * 4 + root_age) * 4 + sigs) * 6 + q) * 3 + self.far(t, b, g)
+        OFFSPRING + (((fine * 4 + root_age) * 4 + sigs) * 6 + q) * 4 + self.far(t, b, g)
     }
 
     /// Face neighbours of the coefficient at `g` (in a subband `j ≥ 3`) in its band whose set of kind
@@ -725,13 +726,13 @@ impl State {
             };
             let ns = self.near_split(t, g, 2);
             SET_B
-                + ((((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k) * 5 + ns.min(4)) * 3
+                + ((((coarse * 3 + age) * 3 + nc.min(2)) * 3 + k) * 5 + ns.min(4)) * 4
                 + self.far(t, b, g)
         } else {
             let pp = t.parent_at(b, g).is_some_and(|(p, _)| self.known[p] != 0) as usize;
             let ns = self.near_split(t, g, 1);
             SET_A
-                + ((((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp) * 5 + ns.min(4)) * 3
+                + ((((coarse * 3 + age) * 4 + nc.min(3)) * 2 + pp) * 5 + ns.min(4)) * 4
                 + self.far(t, b, g)
         }
     }
@@ -1245,9 +1246,9 @@ mod tests {
                 super::SIGN,
                 super::REFINE
             ],
-            [864, 1440, 2160, 2970, 3213]
+            [1152, 1920, 2880, 3960, 4203]
         );
-        assert_eq!(super::CONTEXTS, 3294);
+        assert_eq!(super::CONTEXTS, 4284);
     }
 
     use super::*;
