@@ -138,9 +138,9 @@ pub(crate) struct Tree {
     low: Band,
     nb: usize,
     /// Per axis `a` and position `p` along it: the first step on axis `a` whose high half
-    /// holds `p` (`nb` if none does). Steps cycle through the axes and each shrinks only
-    /// its own, so the coefficient at `g` belongs to the band of the first step that puts
-    /// it in a high half: the least of the three entries ([`Tree::band_at`]).
+    /// holds `p` (`nb` if none does). Each step shrinks only its own axis, so the
+    /// coefficient at `g` belongs to the band of the first step that puts it in a high half:
+    /// the least of the three entries ([`Tree::band_at`]).
     first_high: [Vec<u8>; 3],
     /// The layout (for the inverse transform of the distance prediction).
     layout: Layout,
