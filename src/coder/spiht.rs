@@ -567,8 +567,8 @@ impl State {
             + v(x1 + r10)
             + v(x0 + r11)
             + v(x1 + r11);
-        // |V(centre)| ≤ r·s  ⇔  sum² ≤ 64·r²·s²  ⇔  |sum| ≤ isqrt(64·r²·s²), sum being
-        // 8·V(centre).
+        // |V(centre)| ≤ k·r·s  ⇔  sum² ≤ 64·k²·r²·s²  ⇔  |sum| ≤ isqrt(64·k²·r²·s²), sum
+        // being 8·V(centre); the cuts are k = 1/2, 1 and 2.
         let a = sum.unsigned_abs();
         let [c0, c1, c2] = p.cut[j];
         (a > c0) as usize + (a > c1) as usize + (a > c2) as usize
@@ -700,8 +700,8 @@ impl State {
         OFFSPRING + (((fine * 4 + root_age) * 4 + sigs) * 6 + q) * 4 + self.far(t, b, g)
     }
 
-    /// Face neighbours of the coefficient at `g` (in a subband `j ≥ 3`) in its band whose set of kind
-    /// `bit` (1 type A, 2 type B) was found significant.
+    /// Face neighbours of the coefficient at `g` (in a subband `j ≥ 3`) in its band whose set
+    /// of kind `bit` (1 type A, 2 type B) was found significant.
     #[inline]
     fn near_split(&self, t: &Tree, g: [usize; 3], bit: u8) -> usize {
         let mut ns = 0;
@@ -1201,7 +1201,6 @@ pub(crate) fn decode<S: Source>(
         l: Lists::new(t),
         src,
     };
-
     let total = pass_count(top);
     let mut done = 0;
     'planes: for plane in (0..=top).rev() {
