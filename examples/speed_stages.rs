@@ -12,9 +12,9 @@
 //! `cargo run --release --example speed_stages -- [--n 512] [--runs 5] [--raw PATH]
 //! [--sdv FILE --bytes N]`; prints one JSON object.
 
-use libsdv::codec::{Budget, Decoder};
+use libsdv::codec::{Budget, Decoder, Reconstruction};
 use libsdv::surface::extract_mesh;
-use libsdv::wavelet::{lifting, quantize, Layout};
+use libsdv::wavelet::{estimate, lifting, quantize, Layout};
 use libsdv::{Grid, Volume};
 use rayon::prelude::*;
 use std::io::Write;
@@ -165,7 +165,17 @@ fn decode_stages(
         let d = d?;
         coder.push(w, c);
         used = dec.payload_offset() + d.bytes_used;
-        let ((q, e), w, c) = timed(|| lifting::inverse_into(d.coeffs, dec.layout(), 0));
+        // The inverse with the decoder's estimate of what the prefix leaves unknown.
+        let bound = dec.estimate_bounds(
+            &d,
+            if std::env::var("MID").is_ok() {
+                Reconstruction::Midpoint
+            } else {
+                Reconstruction::Estimated
+            },
+        );
+        let ((q, e), w, c) =
+            timed(|| estimate::inverse_estimated(d.coeffs, dec.layout(), 0, &bound));
         inverse.push(w, c);
         let (data, w, c) = timed(|| quantize::dequantize(&q, dec.header().quant_step));
         deq.push(w, c);

@@ -8,7 +8,7 @@ use crate::distance::{mesh_distance_with, DistanceStats, SignOptions, Signing};
 use crate::format::{self, header, Header, PassEntry, SdvFile, SubbandEntry};
 use crate::threshold::{threshold, ThresholdMode, ThresholdStats};
 use crate::volume::Sizing;
-use crate::wavelet::{lifting, quantize, Layout};
+use crate::wavelet::{estimate, lifting, quantize, Layout};
 use crate::{Error, Grid, Mesh, Result, Volume};
 use std::time::{Duration, Instant};
 
@@ -302,6 +302,18 @@ pub enum Budget {
     Passes(usize),
 }
 
+/// How a decoder reconstructs the coefficients a prefix leaves unknown.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Reconstruction {
+    /// The middle of each remaining interval, 0 for insignificant coefficients (spec/SDV.md
+    /// §13.8): the volume the conformance hashes describe.
+    Midpoint,
+    /// As `Midpoint`, but insignificant detail coefficients take the smooth estimate of
+    /// §13.8a within their bound (closer surfaces from prefixes).
+    #[default]
+    Estimated,
+}
+
 /// An opened `.sdv` file (or a prefix of one).
 #[derive(Clone, Debug)]
 pub struct Decoder {
@@ -417,6 +429,18 @@ impl Decoder {
     /// Decodes `budget` of the file into the distance volume at resolution `level`
     /// (0 = full; level `l` has cell `h · 2^l`).
     pub fn decode(&self, budget: Budget, level: usize) -> Result<Decoded> {
+        self.decode_with(budget, level, Reconstruction::Estimated)
+    }
+
+    /// [`Decoder::decode`] with the reconstruction of the coefficients a prefix leaves
+    /// unknown chosen: the spec's midpoints (§13.8, the conformance volume) or, as `decode`
+    /// does, with the smooth estimate of §13.8a (the same volume when the payload is whole).
+    pub fn decode_with(
+        &self,
+        budget: Budget,
+        level: usize,
+        rec: Reconstruction,
+    ) -> Result<Decoded> {
         if level > self.levels() {
             return Err(Error::invalid(format!(
                 "level {level} asked for, but this file has levels 0 to {}",
@@ -425,7 +449,8 @@ impl Decoder {
         }
         let h = &self.read.file.header;
         let d = self.decode_coefficients(budget)?;
-        let (coarse, extent) = lifting::inverse_into(d.coeffs, &self.layout, level);
+        let bound = self.estimate_bounds(&d, rec);
+        let (coarse, extent) = estimate::inverse_estimated(d.coeffs, &self.layout, level, &bound);
         let full = self.grid();
         let grid = Grid {
             origin: full.origin,
@@ -441,6 +466,18 @@ impl Decoder {
             passes_complete: d.passes_complete,
             complete: d.complete && !self.read.truncated,
         })
+    }
+
+    /// Per subband, the bound within which `rec` estimates the coefficients of `d` that are
+    /// still insignificant (spec/SDV.md §13.8a); all 0 for midpoints or a complete payload.
+    pub fn estimate_bounds(&self, d: &coder::Decoded, rec: Reconstruction) -> Vec<i32> {
+        match rec {
+            Reconstruction::Estimated if !d.complete => {
+                let weights: Vec<u8> = self.read.file.subbands.iter().map(|s| s.weight).collect();
+                estimate::bounds(self.read.file.header.top_plane, d.passes_complete, &weights)
+            }
+            _ => vec![0; self.layout.len()],
+        }
     }
 
     /// Decodes `budget` of the payload to wavelet coefficients (paper VI), before the inverse

@@ -1,7 +1,9 @@
 //! The progressive codec end to end (paper V and VI): exact full decode, every prefix
 //! decodes, quality grows with the bytes, determinism, size limits, bad files.
 
-use libsdv::codec::{encode_mesh, transform, Budget, Decoder, EncodeOptions, Weighting};
+use libsdv::codec::{
+    encode_mesh, transform, Budget, Decoder, EncodeOptions, Reconstruction, Weighting,
+};
 use libsdv::coder::Entropy;
 use libsdv::distance::{mesh_distance, DistanceOptions};
 use libsdv::metric::{compare, CompareOptions};
@@ -53,6 +55,9 @@ fn encoding_twice_gives_identical_bytes() {
 /// blob either way), every pass boundary is within 5 % of the best error so far: the 5 % covers
 /// the metric's sampling noise and the jitter at the grid's floor, where the last passes only
 /// move vertices by fractions of a quantisation step. The full file is near the remesh floor.
+/// This holds for the spec's midpoint reconstruction (§13.8); the smooth estimate of §13.8a
+/// changes between passes that leave its bounds alone, so it is not monotone (see
+/// `estimates_are_exact_for_whole_files_and_differ_for_prefixes`).
 #[test]
 fn every_prefix_decodes_and_error_falls_at_pass_boundaries() {
     let mesh = data("bunny_npm.ply");
@@ -74,7 +79,9 @@ fn every_prefix_decodes_and_error_falls_at_pass_boundaries() {
     let mut best = f64::INFINITY;
     let mut seen = 0;
     for k in 0..=dec.passes().len() {
-        let out = dec.decode(Budget::Passes(k), 0).unwrap();
+        let out = dec
+            .decode_with(Budget::Passes(k), 0, Reconstruction::Midpoint)
+            .unwrap();
         let m = extract_mesh(&out.volume);
         if m.triangles.is_empty() {
             continue;
@@ -88,6 +95,36 @@ fn every_prefix_decodes_and_error_falls_at_pass_boundaries() {
     }
     assert!(seen > 5);
     assert!(best < 1e-3, "full file rms {best}");
+}
+
+/// The smooth estimate (spec §13.8a) leaves a whole file exactly as the midpoints do, and
+/// changes a prefix's volume (at every level it decodes to).
+#[test]
+fn estimates_are_exact_for_whole_files_and_differ_for_prefixes() {
+    let mesh = data("bunny_npm.ply");
+    let (bytes, _) = encode_mesh(&mesh, &options(48)).unwrap();
+    let dec = Decoder::open(&bytes).unwrap();
+    let both = |b: Budget, level: usize| {
+        let e = dec
+            .decode_with(b, level, Reconstruction::Estimated)
+            .unwrap();
+        let m = dec.decode_with(b, level, Reconstruction::Midpoint).unwrap();
+        assert_eq!(e.bytes_used, m.bytes_used);
+        (e.volume.data, m.volume.data)
+    };
+    for level in 0..=dec.levels() {
+        let (e, m) = both(Budget::All, level);
+        assert_eq!(e, m, "whole file, level {level}");
+    }
+    let half = dec.passes().len() / 2;
+    let (e, m) = both(Budget::Passes(half), 0);
+    assert_ne!(e, m, "{half} passes");
+    let (e, m) = both(Budget::Passes(half), 1);
+    assert_ne!(e, m, "{half} passes, level 1");
+    assert_eq!(
+        dec.decode(Budget::Passes(half), 0).unwrap().volume.data,
+        both(Budget::Passes(half), 0).0
+    );
 }
 
 #[test]

@@ -21,6 +21,7 @@
 
 use rayon::prelude::*;
 
+use super::estimate;
 use super::layout::{Layout, Step};
 
 /// `⌊(a + b) / 2⌋`, exact for all `i32` (no widening: `a = 2a' + r`, `b = 2b' + s` give
@@ -258,7 +259,18 @@ fn plane_rows(plane: &mut [i32], nx: usize, ex: usize, ey: usize) -> Vec<&mut [i
 /// An x step and/or the y step after it (forward: x then y; inverse: y then x), fused: one
 /// parallel task per z-plane of the block, so each plane is read from memory and written back
 /// once for both steps. `line` (even and odd halves) and `d` are each task's scratch.
-fn plane_steps(data: &mut [i32], dims: [usize; 3], x: Option<Step>, y: Option<Step>, inv: bool) {
+///
+/// An inverse first estimates the zero high-half entries of the y step (`est[1] > 0`) and of
+/// the x step (`est[0] > 0`) within those bounds ([`super::estimate`]), each just before
+/// undoing it.
+fn plane_steps(
+    data: &mut [i32],
+    dims: [usize; 3],
+    x: Option<Step>,
+    y: Option<Step>,
+    inv: bool,
+    est: [i32; 2],
+) {
     let [nx, ny, _] = dims;
     let plane = nx * ny;
     let ez = x.or(y).map_or(0, |s| s.extent[2]);
@@ -266,6 +278,10 @@ fn plane_steps(data: &mut [i32], dims: [usize; 3], x: Option<Step>, y: Option<St
         for row in p.chunks_mut(nx).take(e[1]) {
             let row = &mut row[..e[0]];
             if inv {
+                if est[0] > 0 {
+                    let (lo, hi) = row.split_at_mut(e[0].div_ceil(2));
+                    estimate::fill_line(lo, hi, est[0]);
+                }
                 inverse_in_place(row, ev, od);
             } else {
                 forward_in_place(row, ev, od);
@@ -275,6 +291,9 @@ fn plane_steps(data: &mut [i32], dims: [usize; 3], x: Option<Step>, y: Option<St
     let y_rows = |p: &mut [i32], d: &mut Vec<i32>, e: [usize; 3]| {
         let mut rows = plane_rows(p, nx, e[0], e[1]);
         if inv {
+            if est[1] > 0 {
+                estimate::fill_rows(&mut rows, est[1]);
+            }
             inverse_rows(&mut rows, d);
         } else {
             forward_rows(&mut rows, d);
@@ -318,7 +337,7 @@ const SMALL: usize = 1 << 17;
 
 /// A z step: the block's rows are gathered by y (each group is `ez` rows of `ex` samples, one
 /// per z-plane) and the groups run in parallel.
-fn z_step(data: &mut [i32], dims: [usize; 3], step: Step, inv: bool) {
+fn z_step(data: &mut [i32], dims: [usize; 3], step: Step, inv: bool, est: i32) {
     let [nx, ny, _] = dims;
     let plane = nx * ny;
     let [ex, ey, ez] = step.extent;
@@ -330,6 +349,9 @@ fn z_step(data: &mut [i32], dims: [usize; 3], step: Step, inv: bool) {
     }
     let task = |d: &mut Vec<i32>, rows: &mut Vec<&mut [i32]>| {
         if inv {
+            if est > 0 {
+                estimate::fill_rows(rows, est);
+            }
             inverse_rows(rows, d);
         } else {
             forward_rows(rows, d);
@@ -344,30 +366,33 @@ fn z_step(data: &mut [i32], dims: [usize; 3], step: Step, inv: bool) {
 }
 
 /// Applies one step (forward or inverse) to the block `step.extent` of a dense x-fastest
-/// buffer of `dims` samples.
-fn apply_step(data: &mut [i32], dims: [usize; 3], step: Step, inverse: bool) {
+/// buffer of `dims` samples; an inverse estimates first within `est` (0: none).
+fn apply_step(data: &mut [i32], dims: [usize; 3], step: Step, inverse: bool, est: i32) {
     if step.extent.contains(&0) {
         return;
     }
     match step.axis {
-        0 => plane_steps(data, dims, Some(step), None, inverse),
-        1 => plane_steps(data, dims, None, Some(step), inverse),
-        _ => z_step(data, dims, step, inverse),
+        0 => plane_steps(data, dims, Some(step), None, inverse, [est, 0]),
+        1 => plane_steps(data, dims, None, Some(step), inverse, [0, est]),
+        _ => z_step(data, dims, step, inverse, est),
     }
 }
 
 /// Runs `steps` forward in order, or inverse in reverse order; an x step next to its y step
-/// runs fused with it ([`plane_steps`]). The result is that of the steps one by one.
-fn run_steps(data: &mut [i32], dims: [usize; 3], steps: &[Step], inverse: bool) {
+/// runs fused with it ([`plane_steps`]). The result is that of the steps one by one. An
+/// inverse estimates before step `j` within `est[j]` when `est` is not empty.
+fn run_steps(data: &mut [i32], dims: [usize; 3], steps: &[Step], inverse: bool, est: &[i32]) {
     let fusable = |x: Step, y: Step| x.axis == 0 && y.axis == 1 && !x.extent.contains(&0);
+    let est = |j: usize| est.get(j).copied().unwrap_or(0);
     if inverse {
         let mut j = steps.len();
         while j > 0 {
             if j >= 2 && fusable(steps[j - 2], steps[j - 1]) {
-                plane_steps(data, dims, Some(steps[j - 2]), Some(steps[j - 1]), true);
+                let e = [est(j - 2), est(j - 1)];
+                plane_steps(data, dims, Some(steps[j - 2]), Some(steps[j - 1]), true, e);
                 j -= 2;
             } else {
-                apply_step(data, dims, steps[j - 1], true);
+                apply_step(data, dims, steps[j - 1], true, est(j - 1));
                 j -= 1;
             }
         }
@@ -375,10 +400,17 @@ fn run_steps(data: &mut [i32], dims: [usize; 3], steps: &[Step], inverse: bool) 
         let mut j = 0;
         while j < steps.len() {
             if j + 1 < steps.len() && fusable(steps[j], steps[j + 1]) {
-                plane_steps(data, dims, Some(steps[j]), Some(steps[j + 1]), false);
+                plane_steps(
+                    data,
+                    dims,
+                    Some(steps[j]),
+                    Some(steps[j + 1]),
+                    false,
+                    [0, 0],
+                );
                 j += 2;
             } else {
-                apply_step(data, dims, steps[j], false);
+                apply_step(data, dims, steps[j], false, 0);
                 j += 1;
             }
         }
@@ -400,7 +432,7 @@ fn check_len(len: usize, dims: [usize; 3]) {
 /// If `coeffs.len()` is not the number of samples of `layout.dims`.
 pub fn forward(coeffs: &mut [i32], layout: &Layout) {
     check_len(coeffs.len(), layout.dims);
-    run_steps(coeffs, layout.dims, &layout.steps, false);
+    run_steps(coeffs, layout.dims, &layout.steps, false, &[]);
 }
 
 /// The full inverse transform, in place: undoes every step of `layout`, last first.
@@ -409,7 +441,7 @@ pub fn forward(coeffs: &mut [i32], layout: &Layout) {
 /// If `coeffs.len()` is not the number of samples of `layout.dims`.
 pub fn inverse(coeffs: &mut [i32], layout: &Layout) {
     check_len(coeffs.len(), layout.dims);
-    run_steps(coeffs, layout.dims, &layout.steps, true);
+    run_steps(coeffs, layout.dims, &layout.steps, true, &[]);
 }
 
 /// Inverse transform to resolution `level` (DESIGN.md: a decoder may stop after any multiple
@@ -423,9 +455,19 @@ pub fn inverse(coeffs: &mut [i32], layout: &Layout) {
 /// # Panics
 /// If `coeffs.len()` does not match `layout.dims` or `3·level > layout.len()`.
 pub fn inverse_to(coeffs: &[i32], layout: &Layout, level: usize) -> (Vec<i32>, [usize; 3]) {
+    let mut out = block_at(coeffs, layout, level);
+    let e = inverse_block(&mut out, layout, level);
+    (out, e)
+}
+
+/// The low-pass block after `3·level` steps of a dense x-fastest buffer of `layout.dims`
+/// samples, copied out as a dense x-fastest block of extent `layout.extent_after(3·level)`.
+///
+/// # Panics
+/// As [`inverse_to`].
+pub fn block_at(coeffs: &[i32], layout: &Layout, level: usize) -> Vec<i32> {
     check_len(coeffs.len(), layout.dims);
-    let first = first_step(layout, level);
-    let e = layout.extent_after(first);
+    let e = layout.extent_after(first_step(layout, level));
     let [nx, ny, _] = layout.dims;
     let mut out = Vec::with_capacity(e[0] * e[1] * e[2]);
     for z in 0..e[2] {
@@ -434,8 +476,7 @@ pub fn inverse_to(coeffs: &[i32], layout: &Layout, level: usize) -> (Vec<i32>, [
             out.extend_from_slice(&coeffs[at..at + e[0]]);
         }
     }
-    inverse_block(&mut out, layout, level);
-    (out, e)
+    out
 }
 
 /// Undoes the steps from the last down to step `3·level` on `block`, the low-pass block after
@@ -448,7 +489,7 @@ pub fn inverse_block(block: &mut [i32], layout: &Layout, level: usize) -> [usize
     let first = first_step(layout, level);
     let e = layout.extent_after(first);
     check_len(block.len(), e);
-    run_steps(block, e, &layout.steps[first..], true);
+    run_steps(block, e, &layout.steps[first..], true, &[]);
     e
 }
 
@@ -464,6 +505,31 @@ pub fn inverse_into(mut coeffs: Vec<i32>, layout: &Layout, level: usize) -> (Vec
         return (coeffs, layout.dims);
     }
     inverse_to(&coeffs, layout, level)
+}
+
+/// [`inverse_into`], estimating before each step `j` the zero entries of subband `j` within
+/// `±bound[j]` (0: none; [`super::estimate`], spec/SDV.md §13.8a).
+///
+/// # Panics
+/// As [`inverse_into`], or if `bound` is shorter than the steps.
+pub fn inverse_into_estimated(
+    coeffs: Vec<i32>,
+    layout: &Layout,
+    level: usize,
+    bound: &[i32],
+) -> (Vec<i32>, [usize; 3]) {
+    let first = first_step(layout, level);
+    let bound = &bound[first..layout.len()];
+    if first == 0 {
+        let mut coeffs = coeffs;
+        check_len(coeffs.len(), layout.dims);
+        run_steps(&mut coeffs, layout.dims, &layout.steps, true, bound);
+        return (coeffs, layout.dims);
+    }
+    let mut out = block_at(&coeffs, layout, level);
+    let e = layout.extent_after(first);
+    run_steps(&mut out, e, &layout.steps[first..], true, bound);
+    (out, e)
 }
 
 /// The first step a decode to `level` undoes down to: `3·level`.
@@ -557,12 +623,12 @@ mod tests {
             forward(&mut fused, &layout);
             let mut single = x.clone();
             for &step in &layout.steps {
-                apply_step(&mut single, dims, step, false);
+                apply_step(&mut single, dims, step, false, 0);
             }
             prop_assert_eq!(&fused, &single);
             inverse(&mut fused, &layout);
             for &step in layout.steps.iter().rev() {
-                apply_step(&mut single, dims, step, true);
+                apply_step(&mut single, dims, step, true, 0);
             }
             prop_assert_eq!(&fused, &single);
             prop_assert_eq!(&fused, &x);
@@ -595,7 +661,7 @@ mod tests {
         let mut fast = x.clone();
         let mut slow = x.clone();
         for &step in &layout.steps {
-            apply_step(&mut fast, dims, step, false);
+            apply_step(&mut fast, dims, step, false, 0);
             let e = step.extent;
             let a = step.axis;
             let stride = [1, dims[0], dims[0] * dims[1]][a];
@@ -628,7 +694,7 @@ mod tests {
         let mut fast = x.clone();
         let mut slow = x.clone();
         for &step in layout.steps.iter().rev() {
-            apply_step(&mut fast, dims, step, true);
+            apply_step(&mut fast, dims, step, true, 0);
             let e = step.extent;
             let a = step.axis;
             let stride = [1, dims[0], dims[0] * dims[1]][a];

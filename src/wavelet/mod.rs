@@ -1,6 +1,7 @@
 //! Reversible integer LeGall 5/3 lifting (paper V.A): quantisation, the lifting steps and the
 //! subband layout.
 
+pub mod estimate;
 pub mod layout;
 pub mod lifting;
 pub mod quantize;

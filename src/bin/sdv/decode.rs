@@ -25,6 +25,10 @@ pub(crate) struct DecodeArgs {
     /// ones, a shell of that half-thickness around the sheet).
     #[arg(long, allow_negative_numbers = true)]
     pub(crate) iso: Option<f64>,
+    /// Reconstruct the coefficients a prefix leaves unknown as the spec's interval midpoints
+    /// (spec §13.8, the conformance volume) instead of the smooth estimate (§13.8a).
+    #[arg(long)]
+    pub(crate) midpoint: bool,
 }
 
 pub(crate) fn run(args: DecodeArgs) -> Result<()> {
@@ -35,7 +39,13 @@ pub(crate) fn run(args: DecodeArgs) -> Result<()> {
         passes,
         level,
         iso,
+        midpoint,
     } = args;
+    let rec = if midpoint {
+        codec::Reconstruction::Midpoint
+    } else {
+        codec::Reconstruction::Estimated
+    };
     let specs: Vec<SizeSpec> = match (bytes.is_empty(), passes) {
         (false, _) => bytes,
         (true, Some(k)) => vec![SizeSpec {
@@ -58,7 +68,7 @@ pub(crate) fn run(args: DecodeArgs) -> Result<()> {
     let mut meshes = Vec::new();
     for spec in &specs {
         let t = Instant::now();
-        let (out, dec) = decode_mesh(&d, &input, spec.budget, level, iso)?;
+        let (out, dec) = decode_mesh(&d, &input, spec.budget, level, iso, rec)?;
         let [nx, ny, nz] = dec.volume.grid.dims;
         println!(
             "decoded       {} bytes, {} passes{}, level {level} ({nx} x {ny} x {nz}), {} vertices, {} triangles, {:.3} s",

@@ -101,8 +101,10 @@ pub(crate) fn decode_mesh(
     budget: Budget,
     level: usize,
     iso_cells: Option<f64>,
+    rec: codec::Reconstruction,
 ) -> Result<(Mesh, codec::Decoded)> {
-    let dec = stage("decoding", || d.decode(budget, level)).map_err(|e| named(input, e))?;
+    let dec =
+        stage("decoding", || d.decode_with(budget, level, rec)).map_err(|e| named(input, e))?;
     let unsigned = d.header().sign_method == libsdv::format::header::SIGN_UNSIGNED;
     let iso = iso_cells.unwrap_or(if unsigned { 0.5 } else { 0.0 });
     let iso = (iso * dec.volume.grid.h) as f32;
@@ -141,7 +143,7 @@ pub(crate) fn run(args: RenderArgs) -> Result<()> {
     let (w, h) = view.size.unwrap_or((960, 720));
     let m = if is_sdv(&input) {
         let d = open_sdv(&input)?;
-        let (m, dec) = decode_mesh(&d, &input, budget.budget(), level, None)?;
+        let (m, dec) = decode_mesh(&d, &input, budget.budget(), level, None, Default::default())?;
         println!(
             "decoded       {} bytes, {} passes{}, {} triangles",
             dec.bytes_used,
