@@ -307,11 +307,13 @@ impl ScalarField {
     }
 
     /// The reference isosurface at `iso`: marching cubes of the field itself (below `iso` is
-    /// inside), on its own grid, with vertices placed in world coordinates by the spacing and
-    /// origin (linear interpolation along an axis commutes with scaling that axis).
+    /// inside), on its own grid, with vertices placed by linear interpolation (the classic
+    /// rule; a field need not be smooth) and then in world coordinates by the spacing and
+    /// origin (interpolation along an axis commutes with scaling that axis).
     pub fn isosurface(&self, iso: f32) -> Result<Mesh> {
+        use crate::surface::{try_extract_mesh_placed, Placement};
         self.validate("field")?;
-        let mut m = crate::surface::try_extract_mesh_at(&self.index_volume(), iso)?;
+        let mut m = try_extract_mesh_placed(&self.index_volume(), iso, Placement::Linear)?;
         for p in &mut m.positions {
             for (a, c) in p.iter_mut().enumerate() {
                 *c = (self.origin[a] + self.spacing[a] * *c as f64) as f32;
