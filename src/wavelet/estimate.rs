@@ -1,5 +1,5 @@
 //! Decoder-side estimate of the details a prefix leaves unknown (spec/SDV.md §13.8a,
-//! informative; DESIGN.md, "Decoder").
+//! informative; DESIGN.md, "Wavelet").
 //!
 //! A prefix says of every coefficient still insignificant only that its magnitude is below a
 //! bound; the reconstruction of §13.8 takes 0. A signed distance is smooth away from its
