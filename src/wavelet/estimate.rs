@@ -88,6 +88,9 @@ fn estimate(old: i32, p: i32, q: i32, r: i32, s: i32, bound: i32) -> i32 {
 /// One line along x: `lo` its low half, `hi` its high half.
 pub(super) fn fill_line(lo: &[i32], hi: &mut [i32], bound: i32) {
     let n = lo.len() + hi.len();
+    if n < 2 || bound <= 0 {
+        return;
+    }
     let e = |k: i64| lo[even_at(k, n)];
     let edge = |i: usize, d: &mut i32| {
         let k = i as i64;
@@ -110,6 +113,9 @@ pub(super) fn fill_line(lo: &[i32], hi: &mut [i32], bound: i32) {
 /// Lines across rows: `rows[k]` holds sample `k` of every line (one per column).
 pub(super) fn fill_rows(rows: &mut [&mut [i32]], bound: i32) {
     let n = rows.len();
+    if n < 2 || bound <= 0 {
+        return;
+    }
     let (lo, hi) = rows.split_at_mut(n.div_ceil(2));
     for (i, d) in hi.iter_mut().enumerate() {
         let k = i as i64;
