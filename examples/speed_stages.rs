@@ -14,7 +14,7 @@
 
 use libsdv::codec::{Budget, Decoder, Reconstruction};
 use libsdv::surface::extract_mesh;
-use libsdv::wavelet::{estimate, lifting, quantize, Layout};
+use libsdv::wavelet::{lifting, quantize, Layout};
 use libsdv::{Grid, Volume};
 use rayon::prelude::*;
 use std::io::Write;
@@ -166,16 +166,9 @@ fn decode_stages(
         coder.push(w, c);
         used = dec.payload_offset() + d.bytes_used;
         // The inverse with the decoder's estimate of what the prefix leaves unknown.
-        let bound = dec.estimate_bounds(
-            &d,
-            if std::env::var("MID").is_ok() {
-                Reconstruction::Midpoint
-            } else {
-                Reconstruction::Estimated
-            },
-        );
+        let bound = dec.estimate_bounds(&d, Reconstruction::Estimated);
         let ((q, e), w, c) =
-            timed(|| estimate::inverse_estimated(d.coeffs, dec.layout(), 0, &bound));
+            timed(|| lifting::inverse_into_estimated(d.coeffs, dec.layout(), 0, &bound));
         inverse.push(w, c);
         let (data, w, c) = timed(|| quantize::dequantize(&q, dec.header().quant_step));
         deq.push(w, c);

@@ -450,7 +450,8 @@ impl Decoder {
         let h = &self.read.file.header;
         let d = self.decode_coefficients(budget)?;
         let bound = self.estimate_bounds(&d, rec);
-        let (coarse, extent) = estimate::inverse_estimated(d.coeffs, &self.layout, level, &bound);
+        let (coarse, extent) =
+            lifting::inverse_into_estimated(d.coeffs, &self.layout, level, &bound);
         let full = self.grid();
         let grid = Grid {
             origin: full.origin,

@@ -4,8 +4,9 @@
 //! Conventions: a sample below the iso value is inside, a sample equal to it (or NaN) outside.
 //! Each cut grid edge gets exactly one vertex, placed on the edge where the cubic through the
 //! edge's two samples and their neighbours along it crosses the iso value ([`crossing`]; linear
-//! at the grid's border), and shared by every cube around the edge. Vertices are numbered in grid order: by z, y, x of the edge's lower
-//! sample, then by the edge's axis (x, y, z). Triangles follow in cube order (z, y, x), each cube's
+//! at the grid's border, or by [`Placement::Linear`]), and shared by every cube around the
+//! edge. Vertices are numbered in grid order: by z, y, x of the edge's lower sample, then by
+//! the edge's axis (x, y, z). Triangles follow in cube order (z, y, x), each cube's
 //! in its table order. Triangles wind counter-clockwise seen from outside (the positive side).
 //! The case tables are built by [`tables`] at first use; no triangle is dropped, so a vertex
 //! placed exactly on a sample can give zero-area triangles, but the mesh stays watertight by index.

@@ -8,10 +8,8 @@
 //! between a four-point (cubic) and the two-point (linear) interpolation of the odd sample,
 //! with the two second differences limited to the smaller one of the same sign (zero where
 //! they disagree, at a kink), and clamped to half the bound. A complete payload leaves no
-//! bound, so it decodes exactly as §13.8.
-
-use super::layout::Layout;
-use super::lifting;
+//! bound, so it decodes exactly as §13.8. The estimates run inside the lifting's own passes
+//! over the data ([`super::lifting::inverse_into_estimated`]).
 
 /// The clamp of every subband `j < S` after `passes` complete passes of a payload whose
 /// top plane is `top_plane`, with the BAND weights `weights`: an insignificant coefficient
@@ -31,22 +29,6 @@ pub fn bounds(top_plane: u8, passes: usize, weights: &[u8]) -> Vec<i32> {
             }
         })
         .collect()
-}
-
-/// The inverse transform to resolution `level` ([`lifting::inverse_into`]), estimating
-/// before each step `j` the zero coefficients of subband `j` within `±bound[j]`
-/// (`bound.len()` is at least the number of steps; all zero: exactly `inverse_into`). The
-/// estimates run inside the lifting's own passes over the data.
-///
-/// # Panics
-/// As [`lifting::inverse_into`], or if `bound` is shorter than the steps.
-pub fn inverse_estimated(
-    coeffs: Vec<i32>,
-    layout: &Layout,
-    level: usize,
-    bound: &[i32],
-) -> (Vec<i32>, [usize; 3]) {
-    lifting::inverse_into_estimated(coeffs, layout, level, bound)
 }
 
 /// Low-half entry holding even sample `2k` of a line of `n` samples, by whole-sample
@@ -129,7 +111,8 @@ pub(super) fn fill_rows(rows: &mut [&mut [i32]], bound: i32) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wavelet::lifting::{forward, inverse};
+    use crate::wavelet::lifting::{self, forward, inverse};
+    use crate::wavelet::Layout;
 
     fn layout(dims: [usize; 3]) -> Layout {
         Layout::new(dims, Layout::default_steps(dims, 2, 9)).unwrap()
@@ -168,7 +151,7 @@ mod tests {
         forward(&mut c, &l);
         for level in 0..=l.len() / 3 {
             let want = lifting::inverse_into(c.clone(), &l, level);
-            let got = inverse_estimated(c.clone(), &l, level, &vec![0; l.len()]);
+            let got = lifting::inverse_into_estimated(c.clone(), &l, level, &vec![0; l.len()]);
             assert_eq!(got, want, "level {level}");
         }
     }
@@ -236,7 +219,7 @@ mod tests {
         inverse(&mut plain, &l);
         let mut bound = vec![0; l.len()];
         bound[..6].fill(1 << 12);
-        let (est, _) = inverse_estimated(c, &l, 0, &bound);
+        let (est, _) = lifting::inverse_into_estimated(c, &l, 0, &bound);
         let (e0, e1) = (err(&plain), err(&est));
         assert!(
             e1 < 0.7 * e0,

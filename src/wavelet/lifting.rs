@@ -498,13 +498,8 @@ pub fn inverse_block(block: &mut [i32], layout: &Layout, level: usize) -> [usize
 ///
 /// # Panics
 /// As [`inverse_to`].
-pub fn inverse_into(mut coeffs: Vec<i32>, layout: &Layout, level: usize) -> (Vec<i32>, [usize; 3]) {
-    check_len(coeffs.len(), layout.dims);
-    if first_step(layout, level) == 0 {
-        inverse(&mut coeffs, layout);
-        return (coeffs, layout.dims);
-    }
-    inverse_to(&coeffs, layout, level)
+pub fn inverse_into(coeffs: Vec<i32>, layout: &Layout, level: usize) -> (Vec<i32>, [usize; 3]) {
+    inverse_into_with(coeffs, layout, level, &[])
 }
 
 /// [`inverse_into`], estimating before each step `j` the zero entries of subband `j` within
@@ -519,16 +514,26 @@ pub fn inverse_into_estimated(
     bound: &[i32],
 ) -> (Vec<i32>, [usize; 3]) {
     let first = first_step(layout, level);
-    let bound = &bound[first..layout.len()];
+    inverse_into_with(coeffs, layout, level, &bound[first..layout.len()])
+}
+
+/// [`inverse_into`] with the estimate bounds `est` of the steps from `3·level` on (empty:
+/// none).
+fn inverse_into_with(
+    mut coeffs: Vec<i32>,
+    layout: &Layout,
+    level: usize,
+    est: &[i32],
+) -> (Vec<i32>, [usize; 3]) {
+    check_len(coeffs.len(), layout.dims);
+    let first = first_step(layout, level);
     if first == 0 {
-        let mut coeffs = coeffs;
-        check_len(coeffs.len(), layout.dims);
-        run_steps(&mut coeffs, layout.dims, &layout.steps, true, bound);
+        run_steps(&mut coeffs, layout.dims, &layout.steps, true, est);
         return (coeffs, layout.dims);
     }
     let mut out = block_at(&coeffs, layout, level);
     let e = layout.extent_after(first);
-    run_steps(&mut out, e, &layout.steps[first..], true, bound);
+    run_steps(&mut out, e, &layout.steps[first..], true, est);
     (out, e)
 }
 
