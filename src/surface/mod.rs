@@ -5,12 +5,14 @@
 //! Each cut grid edge gets exactly one vertex, placed on the edge where the cubic through the
 //! edge's two samples and their neighbours along it crosses the iso value ([`crossing`]; linear
 //! at the grid's border, or by [`Placement::Linear`]), and shared by every cube around the
-//! edge. Vertices are numbered in grid order: by z, y, x of the edge's lower sample, then by
+//! edge; by default ([`Placement::Compensated`]) each vertex then moves off its edge by a
+//! fraction of a cell so that flat triangles straddle the curved surface ([`compensate`]). Vertices are numbered in grid order: by z, y, x of the edge's lower sample, then by
 //! the edge's axis (x, y, z). Triangles follow in cube order (z, y, x), each cube's
 //! in its table order. Triangles wind counter-clockwise seen from outside (the positive side).
 //! The case tables are built by [`tables`] at first use; no triangle is dropped, so a vertex
 //! placed exactly on a sample can give zero-area triangles, but the mesh stays watertight by index.
 
+pub mod compensate;
 mod tables;
 pub mod topology;
 
@@ -39,9 +41,10 @@ pub fn extract_mesh_at(vol: &Volume<f32>, iso: f32) -> Mesh {
 
 /// The `iso` isosurface of `vol`, or an error when the volume's data does not match its grid, the
 /// grid is not finite, `iso` is NaN, or the mesh would need more than `u32::MAX` vertices.
-/// Vertices are placed on the cubic along their edge ([`Placement::Cubic`]).
+/// Vertices are placed on the cubic along their edge, then compensated for the triangles'
+/// chords ([`Placement::Compensated`]).
 pub fn try_extract_mesh_at(vol: &Volume<f32>, iso: f32) -> Result<Mesh> {
-    try_extract_mesh_placed(vol, iso, Placement::Cubic)
+    try_extract_mesh_placed(vol, iso, Placement::Compensated)
 }
 
 /// Where on its cut edge a vertex goes.
@@ -51,8 +54,12 @@ pub enum Placement {
     /// isosurfaces use it).
     Linear,
     /// The crossing of the cubic through the edge's samples and their neighbours along it
-    /// (linear at the grid's border): for smooth distances such as decoded volumes.
+    /// (linear at the grid's border).
     Cubic,
+    /// [`Placement::Cubic`], then each vertex moved along the normal so that the flat
+    /// triangles straddle the curved surface instead of lying on one side of it
+    /// ([`compensate::compensate`]): for smooth distances such as decoded volumes.
+    Compensated,
 }
 
 /// [`try_extract_mesh_at`] with the vertex placement chosen.
@@ -79,9 +86,13 @@ pub fn try_extract_mesh_placed(vol: &Volume<f32>, iso: f32, place: Placement) ->
         return Ok(Mesh::default());
     }
     let chunk = nz.div_ceil(8 * rayon::current_num_threads()).max(8);
+    let on_edge = match place {
+        Placement::Linear => Placement::Linear,
+        Placement::Cubic | Placement::Compensated => Placement::Cubic,
+    };
     let chunks: Vec<Chunk> = (0..nz.div_ceil(chunk))
         .into_par_iter()
-        .map(|c| extract_chunk(vol, iso, place, c * chunk, ((c + 1) * chunk).min(nz)))
+        .map(|c| extract_chunk(vol, iso, on_edge, c * chunk, ((c + 1) * chunk).min(nz)))
         .collect::<Result<_>>()?;
 
     // Chunk-local vertex numbers become global: add the vertices of the chunks before.
@@ -112,10 +123,14 @@ pub fn try_extract_mesh_placed(vol: &Volume<f32>, iso: f32, place: Placement) ->
             *o = tri.map(|v| v + base);
         }
     });
-    Ok(Mesh {
+    let mut mesh = Mesh {
         positions,
         triangles,
-    })
+    };
+    if place == Placement::Compensated {
+        compensate::compensate(&mut mesh, vol, iso);
+    }
+    Ok(mesh)
 }
 
 fn too_many_vertices(n: u64) -> Error {
@@ -802,7 +817,7 @@ mod tests {
     fn linear_placement_is_the_classic_rule() {
         let vol = field(12, sphere([0.48, 0.52, 0.45], 0.3));
         let lin = try_extract_mesh_placed(&vol, 0.0, Placement::Linear).unwrap();
-        let cub = try_extract_mesh_at(&vol, 0.0).unwrap();
+        let cub = try_extract_mesh_placed(&vol, 0.0, Placement::Cubic).unwrap();
         assert_eq!(lin.triangles, cub.triangles);
         for (p, q) in lin.positions.iter().zip(&cub.positions) {
             // The same edge, the cubic's point within a cell of the linear one.
@@ -1025,7 +1040,7 @@ mod tests {
             cases.push((c, 0.0));
         }
         for (vol, iso) in &cases {
-            let got = extract_mesh_at(vol, *iso);
+            let got = try_extract_mesh_placed(vol, *iso, Placement::Cubic).unwrap();
             let want = dense::extract(vol, *iso);
             assert!(!want.triangles.is_empty(), "{:?}", vol.grid.dims);
             assert_eq!(got.positions.len(), want.positions.len());

@@ -1,0 +1,252 @@
+//! Chord compensation: marching cubes' vertices move so that each flat triangle straddles the
+//! curved iso surface instead of lying on one side of it (DESIGN.md, "Marching cubes").
+//!
+//! A triangle whose corners lie on a curved surface is a chord of it: its inside lies on the
+//! surface's concave side, by up to the sagitta. Where the signed distance across a triangle is
+//! quadratic and zero at the corners, its mean over the triangle is the mean of its values at the
+//! three edge midpoints (the quadratic Lagrange basis of the corners integrates to zero). So
+//! every vertex moves along the normal by minus the mean signed distance at the midpoints of
+//! its triangles' edges that end at it. Distances are measured on the Catmull-Rom tricubic
+//! interpolant of the volume, whose restriction to a grid edge is the cubic the vertex was
+//! placed on. The triangles are unchanged, and no vertex moves more than [`MAX_MOVE`]. Where
+//! the interpolant would need samples beyond the grid, or its gradient vanishes, nothing is
+//! measured or moved.
+
+use crate::volume::Volume;
+use crate::Mesh;
+use rayon::prelude::*;
+
+/// The longest move of a vertex, in cells.
+pub const MAX_MOVE: f64 = 0.25;
+
+/// The Catmull-Rom weights of the samples at `−1, 0, 1, 2` for a point at `t ∈ [0, 1)`, and
+/// their derivatives in `t`.
+fn catmull_rom(t: f64) -> ([f64; 4], [f64; 4]) {
+    let (t2, t3) = (t * t, t * t * t);
+    (
+        [
+            0.5 * (-t3 + 2.0 * t2 - t),
+            0.5 * (3.0 * t3 - 5.0 * t2 + 2.0),
+            0.5 * (-3.0 * t3 + 4.0 * t2 + t),
+            0.5 * (t3 - t2),
+        ],
+        [
+            0.5 * (-3.0 * t2 + 4.0 * t - 1.0),
+            0.5 * (9.0 * t2 - 10.0 * t),
+            0.5 * (-9.0 * t2 + 8.0 * t + 1.0),
+            0.5 * (3.0 * t2 - 2.0 * t),
+        ],
+    )
+}
+
+/// The tricubic interpolant of `vol` and its gradient at `p` (grid coordinates, in samples);
+/// `None` where its 4×4×4 samples are not all inside the grid, or it is not finite.
+fn tricubic(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
+    let dims = vol.grid.dims;
+    let mut first = [0usize; 3];
+    let mut w = [[0.0; 4]; 3];
+    let mut dw = [[0.0; 4]; 3];
+    for a in 0..3 {
+        let f = p[a].floor();
+        if !(f >= 1.0 && f + 2.0 < dims[a] as f64) {
+            return None;
+        }
+        first[a] = f as usize - 1;
+        (w[a], dw[a]) = catmull_rom(p[a] - f);
+    }
+    let (mut f, mut g, mut largest) = (0.0, [0.0; 3], 0f64);
+    for k in 0..4 {
+        for j in 0..4 {
+            let (wyz, dy, dz) = (w[1][j] * w[2][k], dw[1][j] * w[2][k], w[1][j] * dw[2][k]);
+            for i in 0..4 {
+                let v = vol.get(first[0] + i, first[1] + j, first[2] + k) as f64;
+                f += v * w[0][i] * wyz;
+                g[0] += v * dw[0][i] * wyz;
+                g[1] += v * w[0][i] * dy;
+                g[2] += v * w[0][i] * dz;
+                largest = largest.max(v.abs());
+            }
+        }
+    }
+    let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    // A gradient that is rounding noise of the samples gives no normal.
+    (f.is_finite() && n.is_finite() && n > 1e-6 * largest).then_some((f, g))
+}
+
+/// The signed distance, in cells, from `p` to the `iso` surface of the interpolant, to first
+/// order, and the unit normal there; `None` where [`tricubic`] gives nothing.
+fn distance(vol: &Volume<f32>, p: [f64; 3], iso: f64) -> Option<(f64, [f64; 3])> {
+    let (f, g) = tricubic(vol, p)?;
+    let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    Some(((f - iso) / n, g.map(|c| c / n)))
+}
+
+/// Moves the vertices of `mesh`, marching cubes' surface at `iso` of `vol`, to compensate
+/// the triangles' chords (see the module documentation).
+pub fn compensate(mesh: &mut Mesh, vol: &Volume<f32>, iso: f32) {
+    let g = vol.grid;
+    let iso = iso as f64;
+    let to_grid = |v: [f32; 3]| [0, 1, 2].map(|a| (v[a] as f64 - g.origin[a]) / g.h);
+    let positions = &mesh.positions;
+    let midpoints: Vec<[Option<f64>; 3]> = mesh
+        .triangles
+        .par_iter()
+        .map(|t| {
+            let p = t.map(|v| to_grid(positions[v as usize]));
+            [0, 1, 2].map(|e| {
+                let (a, b) = (p[e], p[(e + 1) % 3]);
+                let m = [0, 1, 2].map(|k| 0.5 * (a[k] + b[k]));
+                distance(vol, m, iso).map(|(d, _)| d)
+            })
+        })
+        .collect();
+    let mut sum = vec![0.0f64; positions.len()];
+    let mut count = vec![0u32; positions.len()];
+    for (t, d) in mesh.triangles.iter().zip(&midpoints) {
+        for (e, d) in d.iter().enumerate() {
+            let Some(d) = *d else { continue };
+            for v in [t[e], t[(e + 1) % 3]] {
+                sum[v as usize] += d;
+                count[v as usize] += 1;
+            }
+        }
+    }
+    mesh.positions
+        .par_iter_mut()
+        .zip(sum.par_iter().zip(&count))
+        .for_each(|(v, (&s, &c))| {
+            if c == 0 {
+                return;
+            }
+            let p = to_grid(*v);
+            let Some((_, n)) = distance(vol, p, iso) else {
+                return;
+            };
+            let step = (-s / c as f64).clamp(-MAX_MOVE, MAX_MOVE);
+            for a in 0..3 {
+                v[a] = (g.origin[a] + (p[a] + step * n[a]) * g.h) as f32;
+            }
+        });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::{try_extract_mesh_placed, Placement};
+    use crate::volume::Grid;
+
+    fn field(dims: [usize; 3], f: impl Fn([f64; 3]) -> f64) -> Volume<f32> {
+        let grid = Grid {
+            origin: [-1.0, 2.0, 0.5],
+            h: 0.25,
+            dims,
+        };
+        let mut v = Volume::filled(grid, 0f32);
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    v.set(i, j, k, f(grid.position(i, j, k)) as f32);
+                }
+            }
+        }
+        v
+    }
+
+    /// Mean and RMS of `d` at the points `(i, j, k) / 6` in barycentric coordinates of every
+    /// triangle: the surface sampled evenly.
+    fn surface_stats(m: &Mesh, d: impl Fn([f64; 3]) -> f64) -> (f64, f64) {
+        let (mut s, mut s2, mut n) = (0.0, 0.0, 0.0);
+        for t in &m.triangles {
+            let p = t.map(|v| m.positions[v as usize].map(|c| c as f64));
+            for i in 0..=6 {
+                for j in 0..=6 - i {
+                    let w = [i as f64 / 6.0, j as f64 / 6.0, (6 - i - j) as f64 / 6.0];
+                    let q = [0, 1, 2].map(|a| w[0] * p[0][a] + w[1] * p[1][a] + w[2] * p[2][a]);
+                    let e = d(q);
+                    s += e;
+                    s2 += e * e;
+                    n += 1.0;
+                }
+            }
+        }
+        (s / n, (s2 / n).sqrt())
+    }
+
+    #[test]
+    fn sphere_triangles_straddle_the_surface() {
+        let (c, r) = ([2.1, 5.0, 3.9], 1.7);
+        let dist = |p: [f64; 3]| {
+            ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt() - r
+        };
+        let vol = field([28, 26, 27], dist);
+        let on = try_extract_mesh_placed(&vol, 0.0, Placement::Cubic).unwrap();
+        let moved = try_extract_mesh_placed(&vol, 0.0, Placement::Compensated).unwrap();
+        assert_eq!(on.triangles, moved.triangles);
+        let (mean_on, rms_on) = surface_stats(&on, dist);
+        let (mean_moved, rms_moved) = surface_stats(&moved, dist);
+        // Chords of a sphere lie inside it; the moved triangles straddle it.
+        assert!(mean_on < -0.5 * rms_on, "{mean_on} {rms_on}");
+        assert!(
+            mean_moved.abs() < 0.3 * mean_on.abs(),
+            "{mean_moved} {mean_on}"
+        );
+        assert!(rms_moved < 0.7 * rms_on, "{rms_moved} {rms_on}");
+    }
+
+    #[test]
+    fn planes_stay_where_they_are() {
+        let dist = |p: [f64; 3]| 0.48 * p[0] - 0.6 * p[1] + 0.64 * p[2] - 0.3;
+        let vol = field([12, 11, 13], dist);
+        let on = try_extract_mesh_placed(&vol, 0.05, Placement::Cubic).unwrap();
+        let moved = try_extract_mesh_placed(&vol, 0.05, Placement::Compensated).unwrap();
+        assert!(!on.triangles.is_empty());
+        assert_eq!(on.triangles, moved.triangles);
+        for (a, b) in on.positions.iter().zip(&moved.positions) {
+            for k in 0..3 {
+                assert!((a[k] - b[k]).abs() < 1e-5, "{a:?} {b:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn long_chords_move_by_at_most_max_move() {
+        // One triangle inscribed in a sphere's equator: its edge midpoints are half the radius
+        // (1.1 cells) inside, so each corner moves outward by MAX_MOVE cells and no more.
+        let (c, r) = ([1.4, 3.6, 2.3], 0.55);
+        let dist = |p: [f64; 3]| {
+            ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt() - r
+        };
+        let vol = field([20, 20, 20], dist);
+        let corner = |a: f64| [c[0] + r * a.cos(), c[1] + r * a.sin(), c[2]].map(|v| v as f32);
+        let tau = std::f64::consts::TAU;
+        let before = Mesh {
+            positions: vec![corner(0.0), corner(tau / 3.0), corner(2.0 * tau / 3.0)],
+            triangles: vec![[0, 1, 2]],
+        };
+        let mut after = before.clone();
+        compensate(&mut after, &vol, 0.0);
+        let h = vol.grid.h;
+        for (a, b) in before.positions.iter().zip(&after.positions) {
+            let moved = (0..3)
+                .map(|k| ((a[k] - b[k]) as f64).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            assert!((moved - MAX_MOVE * h).abs() < 1e-5, "{a:?} {b:?}");
+            let out = dist(b.map(|v| v as f64));
+            assert!((out - MAX_MOVE * h).abs() < 0.02 * h, "{out}");
+        }
+    }
+
+    #[test]
+    fn flat_fields_move_nothing() {
+        let dist = |p: [f64; 3]| ((p[0] - 0.4).powi(2) + (p[1] - 3.3).powi(2)).sqrt() - 0.5;
+        let vol = field([12, 14, 10], dist);
+        let on = try_extract_mesh_placed(&vol, 0.0, Placement::Cubic).unwrap();
+        assert!(!on.triangles.is_empty());
+        // A constant field has no gradient: nothing moves, and nothing becomes NaN.
+        let flat = Volume::filled(vol.grid, 1f32);
+        let mut m = on.clone();
+        compensate(&mut m, &flat, 0.0);
+        assert_eq!(m, on);
+    }
+}
