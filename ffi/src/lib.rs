@@ -932,7 +932,8 @@ pub unsafe extern "C" fn sdv_decoder_info(
 /// payload's checksum can only be verified once the whole file is present. The mesh is in the
 /// units of the encoded mesh; it may have no triangles when very few payload bytes are used.
 /// What a prefix leaves unknown is estimated from the smoothness of the distance (spec/SDV.md
-/// §13.8a); a whole file decodes exactly.
+/// §13.8a); a whole file decodes exactly. The mesh's vertices sit slightly off the zero set,
+/// so that its flat triangles straddle the curved surface instead of lying on its concave side.
 /// `level` beyond `sdv_info.levels`, a byte budget below `sdv_info.header_bytes` or an unknown
 /// `budget` is `SDV_ERR_INVALID`.
 ///
