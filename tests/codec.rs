@@ -7,7 +7,7 @@ use libsdv::codec::{
 use libsdv::coder::Entropy;
 use libsdv::distance::{mesh_distance, DistanceOptions};
 use libsdv::metric::{compare, CompareOptions};
-use libsdv::surface::extract_mesh;
+use libsdv::surface::{extract_mesh, try_extract_mesh_placed, Placement};
 use libsdv::volume::Sizing;
 use libsdv::{Grid, Mesh};
 
@@ -125,6 +125,31 @@ fn estimates_are_exact_for_whole_files_and_differ_for_prefixes() {
         dec.decode(Budget::Passes(half), 0).unwrap().volume.data,
         both(Budget::Passes(half), 0).0
     );
+}
+
+/// Chord compensation (DESIGN.md, "Marching cubes") brings the whole file's surface closer to
+/// the original than vertices on their edges' cubic crossings, with the same triangles (the
+/// bunny at 64: 66.7 against 68.4 dB).
+#[test]
+fn compensated_surfaces_are_closer_to_the_original() {
+    let mesh = data("bunny_npm.ply");
+    let (bytes, _) = encode_mesh(&mesh, &options(64)).unwrap();
+    let vol = Decoder::open(&bytes)
+        .unwrap()
+        .decode(Budget::All, 0)
+        .unwrap()
+        .volume;
+    let on = try_extract_mesh_placed(&vol, 0.0, Placement::Cubic).unwrap();
+    let moved = try_extract_mesh_placed(&vol, 0.0, Placement::Compensated).unwrap();
+    assert_eq!(on.triangles, moved.triangles);
+    assert_eq!(extract_mesh(&vol), moved);
+    let metric = CompareOptions {
+        samples: 20_000,
+        seed: 1,
+    };
+    let a = compare(&mesh, &on, &metric).unwrap().psnr;
+    let b = compare(&mesh, &moved, &metric).unwrap().psnr;
+    assert!(b > a + 0.8, "{a} dB on the edges, {b} dB compensated");
 }
 
 #[test]

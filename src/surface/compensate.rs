@@ -88,7 +88,9 @@ pub fn compensate(mesh: &mut Mesh, vol: &Volume<f32>, iso: f32) {
     let iso = iso as f64;
     let to_grid = |v: [f32; 3]| [0, 1, 2].map(|a| (v[a] as f64 - g.origin[a]) / g.h);
     let positions = &mesh.positions;
-    let midpoints: Vec<[Option<f64>; 3]> = mesh
+    // Per triangle, the distance at each edge's midpoint (NaN: none), in cells; f32 keeps
+    // this at the size of the triangle list.
+    let midpoints: Vec<[f32; 3]> = mesh
         .triangles
         .par_iter()
         .map(|t| {
@@ -96,17 +98,17 @@ pub fn compensate(mesh: &mut Mesh, vol: &Volume<f32>, iso: f32) {
             [0, 1, 2].map(|e| {
                 let (a, b) = (p[e], p[(e + 1) % 3]);
                 let m = [0, 1, 2].map(|k| 0.5 * (a[k] + b[k]));
-                distance(vol, m, iso).map(|(d, _)| d)
+                // Beyond a cell the first-order distance means little; it is capped there.
+                distance(vol, m, iso).map_or(f32::NAN, |(d, _)| d.clamp(-1.0, 1.0) as f32)
             })
         })
         .collect();
     let mut sum = vec![0.0f64; positions.len()];
     let mut count = vec![0u32; positions.len()];
     for (t, d) in mesh.triangles.iter().zip(&midpoints) {
-        for (e, d) in d.iter().enumerate() {
-            let Some(d) = *d else { continue };
+        for (e, &d) in d.iter().enumerate().filter(|(_, d)| !d.is_nan()) {
             for v in [t[e], t[(e + 1) % 3]] {
-                sum[v as usize] += d;
+                sum[v as usize] += d as f64;
                 count[v as usize] += 1;
             }
         }
