@@ -2,18 +2,19 @@
 //! reading), wall and CPU seconds, medians of `--runs`:
 //!
 //! * on the signed distance of a torus on an n³ grid (default 512; `--n 0` skips it): marching
-//!   cubes, forward and inverse lifting of the quantised volume (the encoder's `q` and steps).
-//!   With `--raw PATH` the volume is also written as little-endian float32, x fastest, so a peer
-//!   can extract the same surface;
+//!   cubes (vertices on their edges, as a peer's), the chord compensation after it, forward
+//!   and inverse lifting of the quantised volume (the encoder's `q` and steps). With
+//!   `--raw PATH` the volume is also written as little-endian float32, x fastest, so a peer can
+//!   extract the same surface;
 //! * with `--sdv FILE`: the decode of its first `--bytes` bytes (default 30000) to a mesh, stage
 //!   by stage: headers, coefficients (the coder), inverse lifting, dequantisation, marching
-//!   cubes.
+//!   cubes, chord compensation.
 //!
 //! `cargo run --release --example speed_stages -- [--n 512] [--runs 5] [--raw PATH]
 //! [--sdv FILE --bytes N]`; prints one JSON object.
 
 use libsdv::codec::{Budget, Decoder, Reconstruction};
-use libsdv::surface::extract_mesh;
+use libsdv::surface::{compensate::compensate, try_extract_mesh_placed, Placement};
 use libsdv::wavelet::{lifting, quantize, Layout};
 use libsdv::{Grid, Volume};
 use rayon::prelude::*;
@@ -109,11 +110,14 @@ fn volume_stages(
         }
         std::fs::File::create(path)?.write_all(&bytes)?;
     }
-    let mut mc = Runs::default();
+    let (mut mc, mut comp) = (Runs::default(), Runs::default());
     let (mut triangles, mut vertices) = (0, 0);
     for _ in 0..runs {
-        let (m, w, c) = timed(|| extract_mesh(&vol));
+        let (m, w, c) = timed(|| try_extract_mesh_placed(&vol, 0.0, Placement::Cubic));
+        let mut m = m?;
         mc.push(w, c);
+        let ((), w, c) = timed(|| compensate(&mut m, &vol, 0.0));
+        comp.push(w, c);
         triangles = m.triangles.len();
         vertices = m.positions.len();
     }
@@ -138,6 +142,7 @@ fn volume_stages(
         "n": n,
         "steps": layout.len(),
         "marching_cubes": mc.json(),
+        "compensation": comp.json(),
         "triangles": triangles,
         "vertices": vertices,
         "lifting_forward": fwd.json(),
@@ -152,7 +157,7 @@ fn decode_stages(
 ) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
     let file = std::fs::read(path)?;
     let bytes = &file[..prefix.min(file.len())];
-    let [mut open, mut coder, mut inverse, mut deq, mut mc, mut total]: [Runs; 6] =
+    let [mut open, mut coder, mut inverse, mut deq, mut mc, mut comp, mut total]: [Runs; 7] =
         Default::default();
     let (mut triangles, mut used, mut dims) = (0, 0, [0; 3]);
     for _ in 0..runs {
@@ -177,8 +182,12 @@ fn decode_stages(
             dims: e,
             ..dec.grid()
         };
-        let (m, w, c) = timed(|| extract_mesh(&Volume { grid, data }));
+        let vol = Volume { grid, data };
+        let (m, w, c) = timed(|| try_extract_mesh_placed(&vol, 0.0, Placement::Cubic));
+        let mut m = m?;
         mc.push(w, c);
+        let ((), w, c) = timed(|| compensate(&mut m, &vol, 0.0));
+        comp.push(w, c);
         total.push(t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
         triangles = m.triangles.len();
     }
@@ -193,6 +202,7 @@ fn decode_stages(
         "inverse_lifting": inverse.json(),
         "dequantize": deq.json(),
         "marching_cubes": mc.json(),
+        "compensation": comp.json(),
         "total": total.json(),
     }))
 }

@@ -6,11 +6,12 @@
 //! quadratic and zero at the corners, its mean over the triangle is the mean of its values at the
 //! three edge midpoints (the quadratic Lagrange basis of the corners integrates to zero). So
 //! every vertex moves along the normal by minus the mean signed distance at the midpoints of
-//! its triangles' edges that end at it. Distances are measured on the Catmull-Rom tricubic
+//! the edges that end at it. Values, gradients and normals come from the Catmull-Rom tricubic
 //! interpolant of the volume, whose restriction to a grid edge is the cubic the vertex was
-//! placed on. The triangles are unchanged, and no vertex moves more than [`MAX_MOVE`]. Where
-//! the interpolant would need samples beyond the grid, or its gradient vanishes, nothing is
-//! measured or moved.
+//! placed on; a midpoint's distance is its value over the mean gradient length at the edge's
+//! two ends (to first order). The triangles are unchanged, and no vertex moves more than
+//! [`MAX_MOVE`]. Where the interpolant would need samples beyond the grid, or its gradient
+//! vanishes, nothing is measured or moved.
 
 use crate::volume::Volume;
 use crate::Mesh;
@@ -54,31 +55,65 @@ fn tricubic(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
         first[a] = f as usize - 1;
         (w[a], dw[a]) = catmull_rom(p[a] - f);
     }
-    let (mut f, mut g, mut largest) = (0.0, [0.0; 3], 0f64);
-    for k in 0..4 {
+    // Separably: along x for each of the 16 rows, then y, then z.
+    let [nx, ny, _] = dims;
+    let mut largest = 0f64;
+    // Per z: the value, d/dx and d/dy after the x and y passes.
+    let mut planes = [[0.0f64; 3]; 4];
+    for (k, plane) in planes.iter_mut().enumerate() {
         for j in 0..4 {
-            let (wyz, dy, dz) = (w[1][j] * w[2][k], dw[1][j] * w[2][k], w[1][j] * dw[2][k]);
+            let at = first[0] + nx * (first[1] + j + ny * (first[2] + k));
+            let row = &vol.data[at..at + 4];
+            let (mut v, mut dv) = (0.0, 0.0);
             for i in 0..4 {
-                let v = vol.get(first[0] + i, first[1] + j, first[2] + k) as f64;
-                f += v * w[0][i] * wyz;
-                g[0] += v * dw[0][i] * wyz;
-                g[1] += v * w[0][i] * dy;
-                g[2] += v * w[0][i] * dz;
-                largest = largest.max(v.abs());
+                let s = row[i] as f64;
+                v += w[0][i] * s;
+                dv += dw[0][i] * s;
+                largest = largest.max(s.abs());
             }
+            plane[0] += w[1][j] * v;
+            plane[1] += w[1][j] * dv;
+            plane[2] += dw[1][j] * v;
         }
+    }
+    let (mut f, mut g) = (0.0, [0.0; 3]);
+    for (k, plane) in planes.iter().enumerate() {
+        f += w[2][k] * plane[0];
+        g[0] += w[2][k] * plane[1];
+        g[1] += w[2][k] * plane[2];
+        g[2] += dw[2][k] * plane[0];
     }
     let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
     // A gradient that is rounding noise of the samples gives no normal.
     (f.is_finite() && n.is_finite() && n > 1e-6 * largest).then_some((f, g))
 }
 
-/// The signed distance, in cells, from `p` to the `iso` surface of the interpolant, to first
-/// order, and the unit normal there; `None` where [`tricubic`] gives nothing.
-fn distance(vol: &Volume<f32>, p: [f64; 3], iso: f64) -> Option<(f64, [f64; 3])> {
-    let (f, g) = tricubic(vol, p)?;
-    let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-    Some(((f - iso) / n, g.map(|c| c / n)))
+/// The tricubic interpolant's value alone at `p` (as [`tricubic`], without the gradient).
+fn value(vol: &Volume<f32>, p: [f64; 3]) -> Option<f64> {
+    let dims = vol.grid.dims;
+    let mut first = [0usize; 3];
+    let mut w = [[0.0; 4]; 3];
+    for a in 0..3 {
+        let f = p[a].floor();
+        if !(f >= 1.0 && f + 2.0 < dims[a] as f64) {
+            return None;
+        }
+        first[a] = f as usize - 1;
+        w[a] = catmull_rom(p[a] - f).0;
+    }
+    let [nx, ny, _] = dims;
+    let mut f = 0.0;
+    for k in 0..4 {
+        let mut plane = 0.0;
+        for j in 0..4 {
+            let at = first[0] + nx * (first[1] + j + ny * (first[2] + k));
+            let row = &vol.data[at..at + 4];
+            let v: f64 = (0..4).map(|i| w[0][i] * row[i] as f64).sum();
+            plane += w[1][j] * v;
+        }
+        f += w[2][k] * plane;
+    }
+    f.is_finite().then_some(f)
 }
 
 /// Moves the vertices of `mesh`, marching cubes' surface at `iso` of `vol`, to compensate
@@ -88,18 +123,36 @@ pub fn compensate(mesh: &mut Mesh, vol: &Volume<f32>, iso: f32) {
     let iso = iso as f64;
     let to_grid = |v: [f32; 3]| [0, 1, 2].map(|a| (v[a] as f64 - g.origin[a]) / g.h);
     let positions = &mesh.positions;
-    // Per triangle, the distance at each edge's midpoint (NaN: none), in cells; f32 keeps
-    // this at the size of the triangle list.
+    // Per vertex, the unit normal and the gradient's length there (NaN: none).
+    let normals: Vec<[f32; 4]> = positions
+        .par_iter()
+        .map(|&v| match tricubic(vol, to_grid(v)) {
+            Some((_, g)) => {
+                let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+                [g[0] / n, g[1] / n, g[2] / n, n].map(|c| c as f32)
+            }
+            None => [f32::NAN; 4],
+        })
+        .collect();
+    // Per triangle, the distance at each edge's midpoint, in cells: the interpolant's value
+    // there over the mean gradient length of the edge's ends. Only for the edges that run
+    // from a lower vertex number to a higher one (NaN otherwise, or where there is none): in a
+    // watertight mesh every edge is in two triangles, once each way, so each is measured once
+    // and each vertex averages over its edges. f32 keeps this at the size of the triangles.
     let midpoints: Vec<[f32; 3]> = mesh
         .triangles
         .par_iter()
         .map(|t| {
-            let p = t.map(|v| to_grid(positions[v as usize]));
             [0, 1, 2].map(|e| {
-                let (a, b) = (p[e], p[(e + 1) % 3]);
-                let m = [0, 1, 2].map(|k| 0.5 * (a[k] + b[k]));
+                let (a, b) = (t[e] as usize, t[(e + 1) % 3] as usize);
+                let slope = 0.5 * (normals[a][3] as f64 + normals[b][3] as f64);
+                if a >= b || slope.is_nan() {
+                    return f32::NAN;
+                }
+                let (pa, pb) = (to_grid(positions[a]), to_grid(positions[b]));
+                let m = [0, 1, 2].map(|k| 0.5 * (pa[k] + pb[k]));
                 // Beyond a cell the first-order distance means little; it is capped there.
-                distance(vol, m, iso).map_or(f32::NAN, |(d, _)| d.clamp(-1.0, 1.0) as f32)
+                value(vol, m).map_or(f32::NAN, |f| ((f - iso) / slope).clamp(-1.0, 1.0) as f32)
             })
         })
         .collect();
@@ -115,18 +168,16 @@ pub fn compensate(mesh: &mut Mesh, vol: &Volume<f32>, iso: f32) {
     }
     mesh.positions
         .par_iter_mut()
+        .zip(normals.par_iter())
         .zip(sum.par_iter().zip(&count))
-        .for_each(|(v, (&s, &c))| {
-            if c == 0 {
+        .for_each(|((v, n), (&s, &c))| {
+            if c == 0 || n[3].is_nan() {
                 return;
             }
             let p = to_grid(*v);
-            let Some((_, n)) = distance(vol, p, iso) else {
-                return;
-            };
             let step = (-s / c as f64).clamp(-MAX_MOVE, MAX_MOVE);
             for a in 0..3 {
-                v[a] = (g.origin[a] + (p[a] + step * n[a]) * g.h) as f32;
+                v[a] = (g.origin[a] + (p[a] + step * n[a] as f64) * g.h) as f32;
             }
         });
 }
