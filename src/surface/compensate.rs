@@ -40,33 +40,54 @@ fn catmull_rom(t: f64) -> ([f64; 4], [f64; 4]) {
     )
 }
 
+/// The interpolant's samples around `p` (grid coordinates, in samples): the index of the
+/// first of the 4×4×4 samples, and per axis the Catmull-Rom weights and their derivatives;
+/// `None` where the samples are not all inside the grid.
+struct Stencil {
+    first: usize,
+    w: [[f64; 4]; 3],
+    dw: [[f64; 4]; 3],
+}
+
+impl Stencil {
+    fn at(vol: &Volume<f32>, p: [f64; 3]) -> Option<Stencil> {
+        let [nx, ny, _] = vol.grid.dims;
+        let mut corner = [0usize; 3];
+        let (mut w, mut dw) = ([[0.0; 4]; 3], [[0.0; 4]; 3]);
+        for a in 0..3 {
+            let f = p[a].floor();
+            if !(f >= 1.0 && f + 2.0 < vol.grid.dims[a] as f64) {
+                return None;
+            }
+            corner[a] = f as usize - 1;
+            (w[a], dw[a]) = catmull_rom(p[a] - f);
+        }
+        let first = corner[0] + nx * (corner[1] + ny * corner[2]);
+        Some(Stencil { first, w, dw })
+    }
+
+    /// The four samples of row `j` in plane `k` of the stencil.
+    fn row<'a>(&self, vol: &'a Volume<f32>, j: usize, k: usize) -> &'a [f32] {
+        let [nx, ny, _] = vol.grid.dims;
+        let at = self.first + nx * (j + ny * k);
+        &vol.data[at..at + 4]
+    }
+}
+
 /// The tricubic interpolant of `vol` and its gradient at `p` (grid coordinates, in samples);
 /// `None` where its 4×4×4 samples are not all inside the grid, or it is not finite.
 fn tricubic(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
-    let dims = vol.grid.dims;
-    let mut first = [0usize; 3];
-    let mut w = [[0.0; 4]; 3];
-    let mut dw = [[0.0; 4]; 3];
-    for a in 0..3 {
-        let f = p[a].floor();
-        if !(f >= 1.0 && f + 2.0 < dims[a] as f64) {
-            return None;
-        }
-        first[a] = f as usize - 1;
-        (w[a], dw[a]) = catmull_rom(p[a] - f);
-    }
-    // Separably: along x for each of the 16 rows, then y, then z.
-    let [nx, ny, _] = dims;
+    let st = Stencil::at(vol, p)?;
+    let (w, dw) = (st.w, st.dw);
+    // Separably: along x for each of the 16 rows, then y, then z. Per z-plane: the value,
+    // d/dx and d/dy after the x and y passes.
     let mut largest = 0f64;
-    // Per z: the value, d/dx and d/dy after the x and y passes.
     let mut planes = [[0.0f64; 3]; 4];
     for (k, plane) in planes.iter_mut().enumerate() {
         for j in 0..4 {
-            let at = first[0] + nx * (first[1] + j + ny * (first[2] + k));
-            let row = &vol.data[at..at + 4];
             let (mut v, mut dv) = (0.0, 0.0);
-            for i in 0..4 {
-                let s = row[i] as f64;
+            for (i, &s) in st.row(vol, j, k).iter().enumerate() {
+                let s = s as f64;
                 v += w[0][i] * s;
                 dv += dw[0][i] * s;
                 largest = largest.max(s.abs());
@@ -90,24 +111,13 @@ fn tricubic(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
 
 /// The tricubic interpolant's value alone at `p` (as [`tricubic`], without the gradient).
 fn value(vol: &Volume<f32>, p: [f64; 3]) -> Option<f64> {
-    let dims = vol.grid.dims;
-    let mut first = [0usize; 3];
-    let mut w = [[0.0; 4]; 3];
-    for a in 0..3 {
-        let f = p[a].floor();
-        if !(f >= 1.0 && f + 2.0 < dims[a] as f64) {
-            return None;
-        }
-        first[a] = f as usize - 1;
-        w[a] = catmull_rom(p[a] - f).0;
-    }
-    let [nx, ny, _] = dims;
+    let st = Stencil::at(vol, p)?;
+    let w = st.w;
     let mut f = 0.0;
     for k in 0..4 {
         let mut plane = 0.0;
         for j in 0..4 {
-            let at = first[0] + nx * (first[1] + j + ny * (first[2] + k));
-            let row = &vol.data[at..at + 4];
+            let row = st.row(vol, j, k);
             let v: f64 = (0..4).map(|i| w[0][i] * row[i] as f64).sum();
             plane += w[1][j] * v;
         }
@@ -225,12 +235,14 @@ mod tests {
         (s / n, (s2 / n).sqrt())
     }
 
+    /// The signed distance to the sphere of centre `c` and radius `r`.
+    fn sphere(c: [f64; 3], r: f64) -> impl Fn([f64; 3]) -> f64 + Copy {
+        move |p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt() - r
+    }
+
     #[test]
     fn sphere_triangles_straddle_the_surface() {
-        let (c, r) = ([2.1, 5.0, 3.9], 1.7);
-        let dist = |p: [f64; 3]| {
-            ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt() - r
-        };
+        let dist = sphere([2.1, 5.0, 3.9], 1.7);
         let vol = field([28, 26, 27], dist);
         let on = try_extract_mesh_placed(&vol, 0.0, Placement::Cubic).unwrap();
         let moved = try_extract_mesh_placed(&vol, 0.0, Placement::Compensated).unwrap();
@@ -266,9 +278,7 @@ mod tests {
         // One triangle inscribed in a sphere's equator: its edge midpoints are half the radius
         // (1.1 cells) inside, so each corner moves outward by MAX_MOVE cells and no more.
         let (c, r) = ([1.4, 3.6, 2.3], 0.55);
-        let dist = |p: [f64; 3]| {
-            ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt() - r
-        };
+        let dist = sphere(c, r);
         let vol = field([20, 20, 20], dist);
         let corner = |a: f64| [c[0] + r * a.cos(), c[1] + r * a.sin(), c[2]].map(|v| v as f32);
         let tau = std::f64::consts::TAU;
