@@ -301,6 +301,32 @@ mod tests {
     }
 
     #[test]
+    fn nan_and_huge_samples_leave_finite_vertices() {
+        let mut vol = field([16, 15, 14], sphere([1.0, 3.8, 2.2], 0.9));
+        for (n, v) in vol.data.iter_mut().enumerate() {
+            match n % 37 {
+                0 => *v = f32::NAN,
+                1 => *v = 1e30,
+                2 => *v = -f32::MAX,
+                _ => {}
+            }
+        }
+        let on = try_extract_mesh_placed(&vol, 0.0, Placement::Cubic).unwrap();
+        let moved = try_extract_mesh_placed(&vol, 0.0, Placement::Compensated).unwrap();
+        assert!(!on.triangles.is_empty());
+        assert_eq!(on.triangles, moved.triangles);
+        let h = vol.grid.h;
+        for (a, b) in on.positions.iter().zip(&moved.positions) {
+            assert!(b.iter().all(|c| c.is_finite()), "{b:?}");
+            let d = (0..3)
+                .map(|k| ((a[k] - b[k]) as f64).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            assert!(d <= MAX_MOVE * h * (1.0 + 1e-5), "{a:?} {b:?}");
+        }
+    }
+
+    #[test]
     fn flat_fields_move_nothing() {
         let dist = |p: [f64; 3]| ((p[0] - 0.4).powi(2) + (p[1] - 3.3).powi(2)).sqrt() - 0.5;
         let vol = field([12, 14, 10], dist);
