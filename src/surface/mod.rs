@@ -6,9 +6,10 @@
 //! edge's two samples and their neighbours along it crosses the iso value ([`crossing`]; linear
 //! at the grid's border, or by [`Placement::Linear`]), and shared by every cube around the
 //! edge; by default ([`Placement::Compensated`]) each vertex then moves off its edge by a
-//! fraction of a cell so that flat triangles straddle the curved surface ([`compensate`]). Vertices are numbered in grid order: by z, y, x of the edge's lower sample, then by
-//! the edge's axis (x, y, z). Triangles follow in cube order (z, y, x), each cube's
-//! in its table order. Triangles wind counter-clockwise seen from outside (the positive side).
+//! fraction of a cell so that flat triangles straddle the curved surface ([`compensate`]).
+//! Vertices are numbered in grid order: by z, y, x of the edge's lower sample, then by the
+//! edge's axis (x, y, z). Triangles follow in cube order (z, y, x), each cube's in its table
+//! order. Triangles wind counter-clockwise seen from outside (the positive side).
 //! The case tables are built by [`tables`] at first use; no triangle is dropped, so a vertex
 //! placed exactly on a sample can give zero-area triangles, but the mesh stays watertight by index.
 
@@ -86,13 +87,9 @@ pub fn try_extract_mesh_placed(vol: &Volume<f32>, iso: f32, place: Placement) ->
         return Ok(Mesh::default());
     }
     let chunk = nz.div_ceil(8 * rayon::current_num_threads()).max(8);
-    let on_edge = match place {
-        Placement::Linear => Placement::Linear,
-        Placement::Cubic | Placement::Compensated => Placement::Cubic,
-    };
     let chunks: Vec<Chunk> = (0..nz.div_ceil(chunk))
         .into_par_iter()
-        .map(|c| extract_chunk(vol, iso, on_edge, c * chunk, ((c + 1) * chunk).min(nz)))
+        .map(|c| extract_chunk(vol, iso, place, c * chunk, ((c + 1) * chunk).min(nz)))
         .collect::<Result<_>>()?;
 
     // Chunk-local vertex numbers become global: add the vertices of the chunks before.
@@ -294,7 +291,7 @@ fn layer_masks(
                     continue;
                 }
                 let pa = [i, j, k][a];
-                let (before, after) = if place == Placement::Cubic && pa >= 1 && pa + 2 < g.dims[a]
+                let (before, after) = if place != Placement::Linear && pa >= 1 && pa + 2 < g.dims[a]
                 {
                     (Some(d[idx - step] as f64), Some(d[idx + 2 * step] as f64))
                 } else {
