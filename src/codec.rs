@@ -5,7 +5,7 @@
 
 use crate::coder::{self, CoderOptions, Entropy, PassKind};
 use crate::distance::{mesh_distance_with, DistanceStats, SignOptions, Signing};
-use crate::format::{self, header, Header, PassEntry, SdvFile, SubbandEntry};
+use crate::format::{self, header, Header, PassEntry, SdvFile, SubbandEntry, UpAxis};
 use crate::threshold::{threshold, ThresholdMode, ThresholdStats};
 use crate::volume::Sizing;
 use crate::wavelet::{estimate, lifting, quantize, Layout};
@@ -31,6 +31,9 @@ pub struct EncodeOptions {
     pub steps: Option<usize>,
     /// Bit order across subbands (paper VIII).
     pub weighting: Weighting,
+    /// The up direction of the input's coordinates, recorded in HEAD (spec/SDV.md §5); a file
+    /// that records one is version 1.1, one that does not 1.0.
+    pub up: Option<UpAxis>,
 }
 
 /// Per-subband bit shifts that decide which subband's bits are sent first (paper VIII).
@@ -70,6 +73,7 @@ impl Default for EncodeOptions {
             max_bytes: None,
             steps: None,
             weighting: Weighting::Surface,
+            up: None,
         }
     }
 }
@@ -172,7 +176,7 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
     let mut file = SdvFile {
         header: Header {
             version_major: header::VERSION_MAJOR,
-            version_minor: header::VERSION_MINOR,
+            version_minor: Header::minor_for(opts.up),
             dims: grid.dims.map(|n| n as u32),
             origin: grid.origin,
             cell: grid.h,
@@ -198,6 +202,7 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
                 ThresholdMode::Support => header::THRESHOLD_SUPPORT,
             },
             flags: 0,
+            up: opts.up,
         },
         subbands: SubbandEntry::table(&layout, &weights),
         passes: pass_entries(&full.passes),
@@ -390,6 +395,10 @@ impl Decoder {
 
     pub fn header(&self) -> &Header {
         &self.read.file.header
+    }
+    /// The up axis the file records (HEAD `up`, spec/SDV.md §5), `None` when it records none.
+    pub fn up(&self) -> Option<UpAxis> {
+        self.read.file.header.up
     }
     pub fn layout(&self) -> &Layout {
         &self.layout

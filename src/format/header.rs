@@ -6,8 +6,14 @@ use crate::{Error, Result};
 
 /// Major version this library writes and reads (spec §10).
 pub const VERSION_MAJOR: u8 = 1;
-/// Minor version this library writes; newer minors of the same major are read.
-pub const VERSION_MINOR: u8 = 0;
+/// Newest minor version this library knows (spec §10): 1.1 gives HEAD byte 61 its meaning, the
+/// up axis. Newer minors of the same major are read, their unknown fields ignored.
+pub const VERSION_MINOR: u8 = 1;
+/// Minor version of a file that records no up axis: such a file is written as 1.0, byte for
+/// byte what earlier versions of libsdv wrote (spec §10).
+pub const VERSION_MINOR_BASE: u8 = 0;
+/// First minor version with the `up` field, HEAD byte 61 (spec §5).
+pub const VERSION_MINOR_UP: u8 = 1;
 
 /// Bytes of HEAD data in version 1.0 (spec §5).
 pub const HEAD_LEN: usize = 64;
@@ -56,6 +62,117 @@ pub const PASS_SORTING: u8 = 0;
 /// `PassEntry::kind` of a refinement pass.
 pub const PASS_REFINEMENT: u8 = 1;
 
+/// HEAD byte offset of the `up` field (spec §5, version 1.1).
+pub const UP_OFFSET: usize = 61;
+
+/// The direction that is "up" in the coordinates a file holds (HEAD `up`, spec §5): a signed
+/// world axis. The byte value is the discriminant; 0 means not recorded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum UpAxis {
+    PosX = 1,
+    PosY = 2,
+    PosZ = 3,
+    NegX = 4,
+    NegY = 5,
+    NegZ = 6,
+}
+
+impl UpAxis {
+    /// All six, in byte order.
+    pub const ALL: [UpAxis; 6] = [
+        UpAxis::PosX,
+        UpAxis::PosY,
+        UpAxis::PosZ,
+        UpAxis::NegX,
+        UpAxis::NegY,
+        UpAxis::NegZ,
+    ];
+
+    /// The HEAD `up` byte (spec §5): 0 for `None` (not recorded), 1–6 for an axis.
+    pub fn to_u8(up: Option<UpAxis>) -> u8 {
+        up.map_or(0, |u| u as u8)
+    }
+
+    /// The axis a HEAD `up` byte names: `Ok(None)` for 0 (not recorded), an axis for 1–6, and
+    /// an Invalid error for any other value (spec §5: values 7–255 are not defined).
+    pub fn from_u8(v: u8) -> Result<Option<UpAxis>> {
+        match v {
+            0 => Ok(None),
+            1..=6 => Ok(Some(UpAxis::ALL[v as usize - 1])),
+            _ => Err(Error::invalid(format!(
+                "up axis {v} is not defined (0 not recorded, 1 +X, 2 +Y, 3 +Z, 4 -X, 5 -Y, 6 -Z)"
+            ))),
+        }
+    }
+
+    /// The world axis (0 x, 1 y, 2 z) and its sign (+1.0 or −1.0).
+    pub fn axis(self) -> (usize, f64) {
+        let v = self as usize - 1;
+        (v % 3, if v < 3 { 1.0 } else { -1.0 })
+    }
+
+    /// The unit vector pointing up.
+    pub fn vector(self) -> [f64; 3] {
+        let (a, s) = self.axis();
+        let mut v = [0.0; 3];
+        v[a] = s;
+        v
+    }
+
+    /// The short name `sdv encode --up` takes and `sdv info` prints: `+x` … `-z`.
+    pub fn name(self) -> &'static str {
+        ["+x", "+y", "+z", "-x", "-y", "-z"][self as usize - 1]
+    }
+
+    /// Parses `x`, `+x`, `-x` (any case) for each of x, y and z.
+    pub fn parse(s: &str) -> Result<UpAxis> {
+        let t = s.trim().to_ascii_lowercase();
+        let (neg, a) = match t.strip_prefix('-') {
+            Some(a) => (true, a),
+            None => (false, t.strip_prefix('+').unwrap_or(&t)),
+        };
+        let i = match a {
+            "x" => 0,
+            "y" => 1,
+            "z" => 2,
+            _ => {
+                return Err(Error::invalid(format!(
+                    "up axis '{s}': expected x, y, z, -x, -y or -z"
+                )))
+            }
+        };
+        Ok(UpAxis::ALL[i + if neg { 3 } else { 0 }])
+    }
+
+    /// The rotation (row-major, determinant +1) that turns these coordinates into ones with
+    /// +Y up, as glTF requires: about the X axis for ±Z (+Z up: `(x, y, z) → (x, z, −y)`, what
+    /// Blender's glTF exporter does), about the Z axis for ±X, a half turn about X for −Y.
+    pub fn rotation_to_y_up(self) -> [[f64; 3]; 3] {
+        match self {
+            UpAxis::PosY => [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            UpAxis::PosZ => [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]],
+            UpAxis::NegZ => [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],
+            UpAxis::PosX => [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+            UpAxis::NegX => [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+            UpAxis::NegY => [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]],
+        }
+    }
+}
+
+impl std::fmt::Display for UpAxis {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name().to_ascii_uppercase())
+    }
+}
+
+impl std::str::FromStr for UpAxis {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<UpAxis> {
+        UpAxis::parse(s)
+    }
+}
+
 /// The HEAD chunk (spec §5).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Header {
@@ -79,8 +196,11 @@ pub struct Header {
     pub sign_method: u8,
     /// How coefficients were thresholded (`THRESHOLD_*`); informational.
     pub threshold_mode: u8,
-    /// Bits 0–7 critical (a reader rejects unknown ones), bits 8–15 ignorable; all zero in 1.0.
+    /// Bits 0–7 critical (a reader rejects unknown ones), bits 8–15 ignorable; all zero in 1.1.
     pub flags: u16,
+    /// The up direction of the coordinates (HEAD byte 61, version 1.1); `None` when not
+    /// recorded, and always `None` in a 1.0 file.
+    pub up: Option<UpAxis>,
 }
 
 /// A subband of the layout, or the low-pass block when `axis == LOWPASS_AXIS`, with its
@@ -120,6 +240,16 @@ fn f64_at(b: &[u8], at: usize) -> f64 {
 }
 
 impl Header {
+    /// The minor version a writer gives a file recording `up` (spec §10): 1.0 without an up
+    /// axis, 1.1 with one, so the same options always give the same bytes.
+    pub fn minor_for(up: Option<UpAxis>) -> u8 {
+        if up.is_some() {
+            VERSION_MINOR_UP
+        } else {
+            VERSION_MINOR_BASE
+        }
+    }
+
     /// The HEAD data, [`HEAD_LEN`] bytes (spec §5, Table 2).
     pub fn encode(&self) -> Vec<u8> {
         let mut out = Vec::with_capacity(HEAD_LEN);
@@ -140,7 +270,7 @@ impl Header {
             self.top_plane,
             self.sign_method,
             self.threshold_mode,
-            0,
+            UpAxis::to_u8(self.up),
             0,
             0,
         ]);
@@ -164,13 +294,32 @@ impl Header {
             top_plane: b[58],
             sign_method: b[59],
             threshold_mode: b[60],
+            up: None,
         };
-        if !newer_minor(h.version_minor) && b[61..64].iter().any(|&r| r != 0) {
-            return Err(Error::invalid(
-                "HEAD: reserved bytes 61..64 are not zero in a version 1.0 file",
-            ));
+        let minor = h.version_minor;
+        if newer_minor(minor) {
+            // Spec §10: a newer minor's reserved bytes are ignored; its `up` byte is read
+            // when it is a value 1.1 defines, and taken as not recorded otherwise (§5).
+            let up = UpAxis::from_u8(b[UP_OFFSET]).unwrap_or(None);
+            return Ok(Header { up, ..h });
         }
-        Ok(h)
+        let reserved = if minor >= VERSION_MINOR_UP {
+            UP_OFFSET + 1
+        } else {
+            UP_OFFSET
+        };
+        if b[reserved..HEAD_LEN].iter().any(|&r| r != 0) {
+            return Err(Error::invalid(format!(
+                "HEAD: reserved bytes {reserved}..{HEAD_LEN} are not zero in a version \
+                 {VERSION_MAJOR}.{minor} file"
+            )));
+        }
+        if minor < VERSION_MINOR_UP {
+            return Ok(h);
+        }
+        let up = UpAxis::from_u8(b[UP_OFFSET])
+            .map_err(|e| Error::invalid(format!("HEAD byte {UP_OFFSET}: {e}")))?;
+        Ok(Header { up, ..h })
     }
 
     /// Checks every field (spec §5) and returns the subband layout the header implies.
@@ -218,6 +367,13 @@ impl Header {
             return Err(Error::invalid(format!(
                 "HEAD top_plane is {}, more than {MAX_PLANE}",
                 self.top_plane
+            )));
+        }
+        if self.up.is_some() && self.version_minor < VERSION_MINOR_UP {
+            return Err(Error::invalid(format!(
+                "HEAD records an up axis, which needs version 1.{VERSION_MINOR_UP}, but says \
+                 version {}.{}",
+                self.version_major, self.version_minor
             )));
         }
         let dims = self.dims.map(|d| d as usize);

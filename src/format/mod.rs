@@ -6,7 +6,7 @@ pub mod chunk;
 pub mod header;
 
 pub use chunk::{ChunkTag, BAND, DATA, HEAD, META, PASS, SIGNATURE};
-pub use header::{Header, PassEntry, SubbandEntry, VERSION_MAJOR, VERSION_MINOR};
+pub use header::{Header, PassEntry, SubbandEntry, UpAxis, VERSION_MAJOR, VERSION_MINOR};
 
 use crate::wavelet::Layout;
 use crate::{Error, Result};

@@ -7,7 +7,7 @@ use super::*;
 fn sample_header() -> Header {
     Header {
         version_major: VERSION_MAJOR,
-        version_minor: VERSION_MINOR,
+        version_minor: VERSION_MINOR_BASE,
         dims: [7, 5, 9],
         origin: [-1.5, 0.25, 3.0],
         cell: 0.125,
@@ -18,6 +18,7 @@ fn sample_header() -> Header {
         sign_method: SIGN_WINDING,
         threshold_mode: THRESHOLD_DISTANCE,
         flags: 0,
+        up: None,
     }
 }
 
@@ -452,6 +453,7 @@ fn head_offsets_match_the_spec_table() {
         sign_method: 0xA4,
         threshold_mode: 0xA5,
         flags: 0xBBAA,
+        up: Some(UpAxis::NegX),
     };
     let b = h.encode();
     assert_eq!(b.len(), HEAD_LEN);
@@ -460,7 +462,7 @@ fn head_offsets_match_the_spec_table() {
     for (i, v) in [1.0f64, 2.0, 3.0, 4.0, 5.0].iter().enumerate() {
         assert_eq!(b[16 + 8 * i..24 + 8 * i], v.to_le_bytes());
     }
-    assert_eq!(b[56..64], [0xA1, 0xA2, 0xA3, 0xA4, 0xA5, 0, 0, 0]);
+    assert_eq!(b[56..64], [0xA1, 0xA2, 0xA3, 0xA4, 0xA5, 4, 0, 0]);
     assert_eq!(Header::decode(&b).unwrap(), h);
 }
 
@@ -518,4 +520,66 @@ fn mutations_never_panic_and_agree_with_validate() {
     }
     // Weights, informational codes, origin bits, meta text and payload bytes may change freely.
     assert!(accepted > 0);
+}
+
+#[test]
+fn up_axis_byte() {
+    // 1.1 records the up axis in HEAD byte 61 (spec §5); 0 is "not recorded".
+    for up in UpAxis::ALL {
+        let b = with_header(|h| {
+            h.version_minor = VERSION_MINOR_UP;
+            h.up = Some(up);
+        });
+        let r = read(&b).unwrap();
+        assert_eq!(r.file.header.up, Some(up));
+        assert_eq!(UpAxis::from_u8(up as u8).unwrap(), Some(up));
+        assert_eq!(UpAxis::parse(up.name()).unwrap(), up);
+    }
+    assert_eq!(UpAxis::from_u8(0).unwrap(), None);
+    assert!(UpAxis::from_u8(7).is_err());
+    assert!(UpAxis::parse("w").is_err());
+    assert_eq!(UpAxis::parse("Z").unwrap(), UpAxis::PosZ);
+    let r = read(&with_header(|h| h.version_minor = VERSION_MINOR_UP)).unwrap();
+    assert_eq!(r.file.header.up, None);
+    // A value 1.1 does not define is Invalid in a 1.1 file, and so is a non-zero byte 62.
+    let f = sample();
+    let mut c = chunks(&f);
+    c[0].1[1] = VERSION_MINOR_UP;
+    c[0].1[61] = 7;
+    invalid(&build(&c), "HEAD byte 61: up axis 7");
+    let mut c = chunks(&f);
+    c[0].1[1] = VERSION_MINOR_UP;
+    c[0].1[62] = 1;
+    invalid(&build(&c), "reserved bytes 62..64");
+    // In 1.0 byte 61 is reserved.
+    let mut c = chunks(&f);
+    c[0].1[61] = 3;
+    invalid(&build(&c), "reserved bytes 61..64");
+    // A newer minor: a known value is read, an unknown one is "not recorded".
+    let mut c = chunks(&f);
+    c[0].1[1] = VERSION_MINOR + 1;
+    c[0].1[61] = 3;
+    assert_eq!(read(&build(&c)).unwrap().file.header.up, Some(UpAxis::PosZ));
+    c[0].1[61] = 200;
+    assert_eq!(read(&build(&c)).unwrap().file.header.up, None);
+    // A header with an up axis but version 1.0 is refused by a writer's validation.
+    let mut h = sample_header();
+    h.up = Some(UpAxis::PosZ);
+    assert!(h.validate().is_err());
+}
+
+#[test]
+fn rotations_to_y_up_are_proper() {
+    for up in UpAxis::ALL {
+        let r = up.rotation_to_y_up();
+        let v = up.vector();
+        let m: Vec<f64> = (0..3)
+            .map(|i| (0..3).map(|j| r[i][j] * v[j]).sum())
+            .collect();
+        assert_eq!(m, vec![0.0, 1.0, 0.0], "{up}");
+        let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
+            - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+            + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+        assert_eq!(det, 1.0, "{up}");
+    }
 }

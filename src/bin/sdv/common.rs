@@ -323,6 +323,7 @@ pub(crate) fn encode_options(grid: &GridArgs, c: &CodecArgs) -> EncodeOptions {
             WeightingArg::Surface => Weighting::Surface,
             WeightingArg::None => Weighting::None,
         },
+        up: None,
     }
 }
 
