@@ -29,7 +29,7 @@ fi
 stage="$out/stage/sdv_io"
 rm -rf "$out/stage"
 mkdir -p "$stage/lib"
-cp "$here"/__init__.py "$here"/sdv_lib.py "$here"/blender_io.py "$here"/README.md "$stage/"
+cp "$here"/__init__.py "$here"/sdv_lib.py "$here"/blender_io.py "$here"/jobs.py "$here"/README.md "$stage/"
 cp "$so" "$stage/lib/$lib"
 # The release profile keeps debug info (Cargo.toml); the add-on does not need it.
 if command -v strip >/dev/null 2>&1; then

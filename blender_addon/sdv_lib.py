@@ -1,7 +1,13 @@
 """libsdv through its C ABI (ffi/sdv.h) with ctypes. No bpy here: plain Python can use it.
 
 Every constructor gets ABI_VERSION; a library of another ABI major (or an older minor) is
-refused with a message naming both versions. Failures raise SdvError with libsdv's message.
+refused with a message naming both versions. Failures raise SdvError with libsdv's message;
+a call cancelled from its progress callback raises SdvCancelled.
+
+Long calls take a `Progress`: libsdv calls it (from any of its threads, never two at once)
+with the share done, and it answers whether to stop. It only stores numbers, so a Python
+thread running the call and another reading the fraction need no lock; ctypes releases the
+GIL during the call.
 """
 
 import ctypes
@@ -12,13 +18,36 @@ from array import array
 from dataclasses import dataclass
 
 # SDV_ABI_VERSION of the header this module was written against: (major << 8) | minor.
-ABI_VERSION = 0x0100
+ABI_VERSION = 0x0101
 
 _BUDGET_ALL = 0
 _BUDGET_BYTES = 1
 _OK = 0
 _NEED_MORE = 1
-_ERR_ABI = -5
+_ERR_TOO_LARGE = -4
+_ERR_CANCELLED = -10
+
+# sdv_encode_options.sign
+SIGN_PSEUDONORMAL = 0
+SIGN_PAPER = 1
+SIGN_AUTO = 2
+SIGN_WINDING = 3
+SIGN_UNSIGNED = 4
+
+# SDV_UP_ values (sdv_encode_options.up_axis, sdv_info.up_axis): 0 not recorded.
+UP_UNKNOWN = 0
+UP_AXES = ("", "X", "Y", "Z", "-X", "-Y", "-Z")  # index = code, as in bpy_extras axis names
+
+# HEAD `sign_method` (spec/SDV.md §5): the byte at file offset 75 (8-byte signature, 8-byte
+# chunk framing, then HEAD offset 59). The C ABI does not report it; an unsigned file's surface
+# is a level set above 0, which sdv_decoder_decode's zero isosurface does not give.
+_SIGN_METHOD_OFFSET = 8 + 8 + 59
+HEAD_SIGN_UNSIGNED = 3
+# The level set an unsigned file is drawn at, in cells of the decoded grid (as `sdv decode`).
+UNSIGNED_ISO_CELLS = 0.5
+
+# SDV_STAGE_ values, for progress texts.
+STAGES = {1: "distances", 2: "wavelet transform", 3: "coding", 4: "decoding", 5: "surface"}
 
 _STATUS = {
     -1: "a NULL argument",
@@ -30,11 +59,56 @@ _STATUS = {
     -7: "I/O error",
     -8: "truncated file",
     -9: "internal error in libsdv",
+    -10: "cancelled",
 }
 
 
 class SdvError(Exception):
     """A libsdv failure, or the library missing or of the wrong ABI version."""
+
+
+class SdvCancelled(SdvError):
+    """The call was cancelled from its progress callback (SDV_ERR_CANCELLED)."""
+
+
+_PROGRESS_FN = ctypes.CFUNCTYPE(ctypes.c_int32, ctypes.c_void_p, ctypes.c_uint32, ctypes.c_double)
+
+
+class Progress:
+    """Shared by the thread running a libsdv call and the one showing its progress.
+
+    libsdv writes `stage` and `fraction` (of that call); `begin(lo, hi)` maps the next call's
+    0..1 onto lo..hi of the whole job, so `overall` grows across several calls. Setting
+    `cancel` makes the running call stop at its next step with SdvCancelled."""
+
+    def __init__(self):
+        self.stage = 0
+        self.fraction = 0.0
+        self.overall = 0.0
+        self.cancel = False
+        self.calls = 0
+        self._lo, self._hi = 0.0, 1.0
+        # Kept as an attribute: the C function pointer lives as long as this object.
+        self.c_callback = _PROGRESS_FN(self._called)
+
+    def begin(self, lo, hi):
+        self._lo, self._hi = lo, hi
+        self.overall = max(self.overall, lo)
+
+    def _called(self, _user, stage, fraction):
+        # Runs on a libsdv thread: plain stores only, never bpy, never an exception out.
+        try:
+            self.calls += 1
+            self.stage = int(stage)
+            self.fraction = min(max(float(fraction), 0.0), 1.0)
+            self.overall = max(self.overall, self._lo + (self._hi - self._lo) * self.fraction)
+            return 1 if self.cancel else 0
+        except Exception:  # noqa: BLE001  (nothing may unwind into libsdv)
+            return 1
+
+    @property
+    def stage_name(self):
+        return STAGES.get(self.stage, "starting")
 
 
 class _Grid(ctypes.Structure):
@@ -53,6 +127,12 @@ class _EncodeOptions(ctypes.Structure):
         ("sign", ctypes.c_uint32),
         ("entropy", ctypes.c_uint32),
         ("quant", ctypes.c_double),
+        # ABI 1.1
+        ("up_axis", ctypes.c_uint32),
+        ("target_psnr", ctypes.c_double),
+        ("target_error", ctypes.c_double),
+        ("progress", _PROGRESS_FN),
+        ("progress_user", ctypes.c_void_p),
     ]
 
 
@@ -66,6 +146,8 @@ class _Info(ctypes.Structure):
         ("file_bytes", ctypes.c_size_t),
         ("bytes_present", ctypes.c_size_t),
         ("complete", ctypes.c_int32),
+        # ABI 1.1
+        ("up_axis", ctypes.c_uint32),
     ]
 
 
@@ -80,7 +162,7 @@ class _Stats(ctypes.Structure):
 
 @dataclass(frozen=True)
 class FileInfo:
-    """What a .sdv header says (sdv_info)."""
+    """What a .sdv header says (sdv_info, and HEAD's sign method)."""
 
     dims: tuple
     origin: tuple
@@ -90,6 +172,17 @@ class FileInfo:
     header_bytes: int
     file_bytes: int
     bytes_present: int
+    up_axis: int  # an SDV_UP_ code; 0 when the file records none
+    sign_method: int  # HEAD sign_method; HEAD_SIGN_UNSIGNED for an unsigned sheet
+
+    @property
+    def unsigned(self):
+        return self.sign_method == HEAD_SIGN_UNSIGNED
+
+    @property
+    def up_name(self):
+        """The recorded up axis as bpy_extras names it ("Z", "-Y", ...), "" when none."""
+        return UP_AXES[self.up_axis] if 0 <= self.up_axis < len(UP_AXES) else ""
 
 
 @dataclass
@@ -103,6 +196,7 @@ class Surface:
     complete: bool
     dims: tuple
     cell: float
+    iso: float  # the level set drawn, in mesh units (0, or half a cell for an unsigned file)
 
     @property
     def vertex_count(self):
@@ -111,6 +205,20 @@ class Surface:
     @property
     def triangle_count(self):
         return len(self.indices) // 3
+
+
+@dataclass(frozen=True)
+class EncodeEstimate:
+    """What an encode would take (sdv_encode_memory_estimate)."""
+
+    bytes: int
+    available: int  # 0 when the machine cannot tell
+    dims: tuple
+    cell: float
+
+    @property
+    def fits(self):
+        return self.available == 0 or self.bytes <= self.available
 
 
 _lib = None
@@ -145,47 +253,41 @@ def candidates():
 
 def _bind(lib):
     c = ctypes
+    p = c.POINTER
     sigs = {
         "sdv_abi_version": ([], c.c_uint32),
         "sdv_version_string": ([], c.c_char_p),
         "sdv_last_error": ([], c.c_char_p),
-        "sdv_set_threads": ([c.c_uint32], None),
-        "sdv_encode_options_init": ([c.c_uint32, c.POINTER(_EncodeOptions)], c.c_int),
+        "sdv_set_threads": ([c.c_uint32], c.c_int),
+        "sdv_encode_options_init": ([c.c_uint32, p(_EncodeOptions)], c.c_int),
         "sdv_encode": (
-            [
-                c.c_uint32,
-                c.c_void_p,
-                c.c_size_t,
-                c.c_void_p,
-                c.c_size_t,
-                c.POINTER(_EncodeOptions),
-                c.POINTER(c.c_void_p),
-            ],
+            [c.c_uint32, c.c_void_p, c.c_size_t, c.c_void_p, c.c_size_t, p(_EncodeOptions),
+             p(c.c_void_p)],
+            c.c_int,
+        ),
+        "sdv_encode_memory_estimate": (
+            [c.c_uint32, p(c.c_double), p(c.c_double), p(_EncodeOptions), p(c.c_uint64),
+             p(c.c_uint64), p(_Grid)],
             c.c_int,
         ),
         "sdv_buffer_data": ([c.c_void_p], c.c_void_p),
         "sdv_buffer_size": ([c.c_void_p], c.c_size_t),
         "sdv_buffer_free": ([c.c_void_p], None),
-        "sdv_decoder_new": ([c.c_uint32, c.POINTER(c.c_void_p)], c.c_int),
+        "sdv_decoder_new": ([c.c_uint32, p(c.c_void_p)], c.c_int),
         "sdv_decoder_append": ([c.c_void_p, c.c_char_p, c.c_size_t], c.c_int),
-        "sdv_decoder_open": (
-            [c.c_uint32, c.c_char_p, c.c_size_t, c.POINTER(c.c_void_p)],
-            c.c_int,
-        ),
-        "sdv_decoder_info": ([c.c_void_p, c.POINTER(_Info)], c.c_int),
+        "sdv_decoder_open": ([c.c_uint32, c.c_char_p, c.c_size_t, p(c.c_void_p)], c.c_int),
+        "sdv_decoder_info": ([c.c_void_p, p(_Info)], c.c_int),
+        "sdv_decoder_set_progress": ([c.c_void_p, _PROGRESS_FN, c.c_void_p], c.c_int),
+        "sdv_decoder_set_memory_limit": ([c.c_void_p, c.c_uint64], c.c_int),
+        "sdv_decoder_memory": ([c.c_void_p, c.c_uint32, p(c.c_uint64)], c.c_int),
         "sdv_decoder_decode": (
-            [
-                c.c_void_p,
-                c.c_uint32,
-                c.c_size_t,
-                c.c_uint32,
-                c.POINTER(c.c_void_p),
-                c.c_void_p,
-                c.POINTER(_Stats),
-            ],
+            [c.c_void_p, c.c_uint32, c.c_size_t, c.c_uint32, p(c.c_void_p), p(c.c_void_p),
+             p(_Stats)],
             c.c_int,
         ),
         "sdv_decoder_free": ([c.c_void_p], None),
+        "sdv_volume_extract_mesh": ([c.c_void_p, c.c_float, p(c.c_void_p)], c.c_int),
+        "sdv_volume_free": ([c.c_void_p], None),
         "sdv_mesh_vertex_count": ([c.c_void_p], c.c_size_t),
         "sdv_mesh_triangle_count": ([c.c_void_p], c.c_size_t),
         "sdv_mesh_positions": ([c.c_void_p], c.c_void_p),
@@ -219,17 +321,22 @@ def load():
             "'cargo build --release -p sdv-ffi' and set SDV_LIBRARY to the libsdv.so path. "
             "Tried: " + "; ".join(tried)
         )
+    # The version first: an older library lacks the 1.1 functions _bind looks up.
     try:
-        _bind(lib)
-    except AttributeError as e:
-        raise SdvError(f"{path} is not libsdv (missing {e})") from None
-    have = lib.sdv_abi_version()
+        lib.sdv_abi_version.restype = ctypes.c_uint32
+        have = lib.sdv_abi_version()
+    except AttributeError:
+        raise SdvError(f"{path} is not libsdv (no sdv_abi_version)") from None
     if have >> 8 != ABI_VERSION >> 8 or (have & 0xFF) < (ABI_VERSION & 0xFF):
         raise SdvError(
             f"{path} implements libsdv ABI {have >> 8}.{have & 0xFF}; this add-on needs "
             f"{ABI_VERSION >> 8}.{ABI_VERSION & 0xFF} (same major, minor at least as new). "
             "Install the matching library."
         )
+    try:
+        _bind(lib)
+    except AttributeError as e:
+        raise SdvError(f"{path} is not libsdv (missing {e})") from None
     lib.sdv_set_threads(min(os.cpu_count() or 1, 8))
     _lib = lib
     return lib
@@ -243,6 +350,8 @@ def library_version():
 def _check(lib, status, what):
     if status < 0:
         msg = lib.sdv_last_error().decode("utf-8", "replace")
+        if status == _ERR_CANCELLED:
+            raise SdvCancelled(f"{what} cancelled")
         kind = _STATUS.get(status, f"status {status}")
         raise SdvError(f"{what}: {kind}: {msg}")
     return status
@@ -255,7 +364,7 @@ def _open(lib, data):
     return dec
 
 
-def _info(lib, dec):
+def _info(lib, dec, data):
     info = _Info()
     _check(lib, lib.sdv_decoder_info(dec, ctypes.byref(info)), "read header")
     g = info.grid
@@ -268,6 +377,8 @@ def _info(lib, dec):
         header_bytes=info.header_bytes,
         file_bytes=info.file_bytes,
         bytes_present=info.bytes_present,
+        up_axis=info.up_axis,
+        sign_method=data[_SIGN_METHOD_OFFSET] if len(data) > _SIGN_METHOD_OFFSET else 0,
     )
 
 
@@ -276,39 +387,61 @@ def read_info(data):
     lib = load()
     dec = _open(lib, data)
     try:
-        return _info(lib, dec)
+        return _info(lib, dec, data)
     finally:
         lib.sdv_decoder_free(dec)
 
 
-def decode(data, budget_bytes=None, level=0):
-    """Decodes the first `budget_bytes` bytes of a .sdv file (all when None) at resolution
-    `level` (0 = full). Returns (Surface, FileInfo)."""
+def decode_memory(data, level=0):
+    """Working memory in bytes of a decode of `data` at `level` (sdv_decoder_memory)."""
     lib = load()
     dec = _open(lib, data)
-    mesh = ctypes.c_void_p()
     try:
-        info = _info(lib, dec)
+        out = ctypes.c_uint64()
+        _check(lib, lib.sdv_decoder_memory(dec, level, ctypes.byref(out)), "decode memory")
+        return out.value
+    finally:
+        lib.sdv_decoder_free(dec)
+
+
+def _mesh_arrays(lib, mesh):
+    nv = lib.sdv_mesh_vertex_count(mesh)
+    nt = lib.sdv_mesh_triangle_count(mesh)
+    pos, idx = array("f"), array("I")
+    if nv:
+        pos.frombytes(ctypes.string_at(lib.sdv_mesh_positions(mesh), 12 * nv))
+    if nt:
+        idx.frombytes(ctypes.string_at(lib.sdv_mesh_indices(mesh), 12 * nt))
+    return pos, idx
+
+
+def decode(data, budget_bytes=None, level=0, progress=None):
+    """Decodes the first `budget_bytes` bytes of a .sdv file (all when None) at resolution
+    `level` (0 = full). An unsigned file's surface is its level set at half a cell (as `sdv
+    decode` draws it). Returns (Surface, FileInfo)."""
+    lib = load()
+    dec = _open(lib, data)
+    mesh, volume = ctypes.c_void_p(), ctypes.c_void_p()
+    try:
+        info = _info(lib, dec, data)
         if budget_bytes is None or budget_bytes >= info.file_bytes:
             budget, amount = _BUDGET_ALL, 0
         else:
-            budget, amount = _BUDGET_BYTES, max(int(budget_bytes), info.header_bytes)
+            budget, amount = _BUDGET_BYTES, int(budget_bytes)
+        if progress is not None:
+            _check(lib, lib.sdv_decoder_set_progress(dec, progress.c_callback, None), "progress")
         stats = _Stats()
-        _check(
-            lib,
-            lib.sdv_decoder_decode(
-                dec, budget, amount, level, ctypes.byref(mesh), None, ctypes.byref(stats)
-            ),
-            "decode",
+        want_mesh = None if info.unsigned else ctypes.byref(mesh)
+        want_volume = ctypes.byref(volume) if info.unsigned else None
+        status = lib.sdv_decoder_decode(
+            dec, budget, amount, level, want_mesh, want_volume, ctypes.byref(stats)
         )
-        nv = lib.sdv_mesh_vertex_count(mesh)
-        nt = lib.sdv_mesh_triangle_count(mesh)
-        pos = array("f")
-        idx = array("I")
-        if nv:
-            pos.frombytes(ctypes.string_at(lib.sdv_mesh_positions(mesh), 12 * nv))
-        if nt:
-            idx.frombytes(ctypes.string_at(lib.sdv_mesh_indices(mesh), 12 * nt))
+        _check(lib, status, "decode")
+        iso = 0.0
+        if info.unsigned:
+            iso = UNSIGNED_ISO_CELLS * stats.grid.cell
+            _check(lib, lib.sdv_volume_extract_mesh(volume, iso, ctypes.byref(mesh)), "surface")
+        pos, idx = _mesh_arrays(lib, mesh)
         surface = Surface(
             positions=pos,
             indices=idx,
@@ -317,18 +450,64 @@ def decode(data, budget_bytes=None, level=0):
             complete=bool(stats.complete),
             dims=tuple(stats.grid.dims),
             cell=stats.grid.cell,
+            iso=iso,
         )
         return surface, info
     finally:
         lib.sdv_mesh_free(mesh)
+        lib.sdv_volume_free(volume)
         lib.sdv_decoder_free(dec)
 
 
-def encode(positions, indices, resolution=128, cell=0.0, max_bytes=0):
+def _options(lib, resolution, cell, max_bytes, sign, up_axis, target_psnr, target_error):
+    opts = _EncodeOptions()
+    _check(lib, lib.sdv_encode_options_init(ABI_VERSION, ctypes.byref(opts)), "options")
+    opts.resolution = int(resolution)
+    opts.cell = float(cell)
+    opts.max_bytes = int(max_bytes)
+    opts.sign = int(sign)
+    opts.up_axis = int(up_axis)
+    opts.target_psnr = float(target_psnr)
+    opts.target_error = float(target_error)
+    return opts
+
+
+def encode_estimate(lo, hi, resolution=128, cell=0.0, sign=SIGN_AUTO):
+    """What encoding a mesh with bounding box lo..hi would take, with no work done. A grid
+    beyond what the machine has is not an error here: see EncodeEstimate.fits."""
+    lib = load()
+    opts = _options(lib, resolution, cell, 0, sign, UP_UNKNOWN, 0.0, 0.0)
+    lo_c = (ctypes.c_double * 3)(*map(float, lo))
+    hi_c = (ctypes.c_double * 3)(*map(float, hi))
+    need, avail, grid = ctypes.c_uint64(), ctypes.c_uint64(), _Grid()
+    status = lib.sdv_encode_memory_estimate(
+        ABI_VERSION, lo_c, hi_c, ctypes.byref(opts), ctypes.byref(need), ctypes.byref(avail),
+        ctypes.byref(grid),
+    )
+    if status == _ERR_TOO_LARGE and need.value > avail.value > 0:
+        status = _OK  # the figures are filled: the caller says it does not fit
+    _check(lib, status, "memory estimate")
+    return EncodeEstimate(need.value, avail.value, tuple(grid.dims), grid.cell)
+
+
+def encode(
+    positions,
+    indices,
+    resolution=128,
+    cell=0.0,
+    max_bytes=0,
+    sign=SIGN_AUTO,
+    up_axis=UP_UNKNOWN,
+    target_psnr=0.0,
+    target_error=0.0,
+    progress=None,
+):
     """Encodes a triangle mesh to the bytes of a .sdv file. `positions`: flat float32 x y z
     (any buffer, e.g. array('f') or a numpy array); `indices`: flat uint32, three per
     triangle, counter-clockwise seen from outside. `resolution` samples along the longest
-    axis, or 0 to use `cell`; `max_bytes` caps the file size (0: no limit)."""
+    axis, or 0 to use `cell`; `sign` a SIGN_ rule; `up_axis` the SDV_UP_ code recorded in the
+    file. At most one of `max_bytes` (a size cap), `target_psnr` (dB) and `target_error`
+    (relative RMS surface error) cuts the file; 0 for none."""
     lib = load()
     pos = memoryview(positions).cast("B")
     idx = memoryview(indices).cast("B")
@@ -336,11 +515,9 @@ def encode(positions, indices, resolution=128, cell=0.0, max_bytes=0):
         raise SdvError("encode: positions and indices must hold whole triples of 4-byte values")
     pos_c = (ctypes.c_char * pos.nbytes).from_buffer_copy(pos) if pos.nbytes else None
     idx_c = (ctypes.c_char * idx.nbytes).from_buffer_copy(idx) if idx.nbytes else None
-    opts = _EncodeOptions()
-    _check(lib, lib.sdv_encode_options_init(ABI_VERSION, ctypes.byref(opts)), "options")
-    opts.resolution = int(resolution)
-    opts.cell = float(cell)
-    opts.max_bytes = int(max_bytes)
+    opts = _options(lib, resolution, cell, max_bytes, sign, up_axis, target_psnr, target_error)
+    if progress is not None:
+        opts.progress = progress.c_callback
     out = ctypes.c_void_p()
     status = lib.sdv_encode(
         ABI_VERSION,
