@@ -6,6 +6,7 @@
 use libsdv::codec::{encode_mesh, encode_volume, Budget, Decoder, EncodeOptions, Weighting};
 use libsdv::coder::Entropy;
 use libsdv::distance::Signing;
+use libsdv::format::UpAxis;
 use libsdv::threshold::ThresholdMode;
 use libsdv::volume::Sizing;
 use libsdv::wavelet::{lifting, Layout};
@@ -292,6 +293,15 @@ fn valid() -> Vec<(&'static str, &'static str, Vec<u8>)> {
             ..opts(Some(3))
         },
     );
+    add(
+        "up_z.sdv",
+        "sphere r 3 in 10x8x6, up axis +Z recorded (version 1.1, HEAD byte 61 = 3)",
+        field([10, 8, 6], sphere([4.6, 3.4, 2.7], 3.0)),
+        EncodeOptions {
+            up: Some(UpAxis::PosZ),
+            ..opts(None)
+        },
+    );
     let mesh = octahedron(4.0, 1.3);
     let mo = EncodeOptions {
         sizing: Sizing::Resolution(15),
@@ -350,13 +360,15 @@ fn accept(base: &[u8], sphere_vol: &Volume<f32>) -> Vec<(&'static str, &'static 
     ));
     let mut c = split(base);
     let h = find(&c, b"HEAD");
-    c[h].1[1] = 1; // minor + 1
+    c[h].1[1] = 2; // the newest known minor (1.1) + 1
     c[h].1[2..4].copy_from_slice(&0x0100u16.to_le_bytes()); // ignorable flag bit 8
-    c[h].1[61] = 7; // reserved, ignored in a newer minor
+    c[h].1[61] = 7; // an up value 1.1 does not define: not recorded in a newer minor
+    c[h].1[62] = 0x5A; // reserved in 1.1, ignored in a newer minor
     c[h].1.extend_from_slice(&[0xAB; 8]); // appended HEAD field
     v.push((
         "minor_plus_one.sdv",
-        "version 1.1: HEAD of 72 bytes, flag bit 8, non-zero reserved HEAD bytes",
+        "version 1.2: HEAD of 72 bytes, flag bit 8, up value 7 (not recorded), non-zero \
+         reserved HEAD bytes",
         join(&c),
     ));
     let data_len = split(base).last().unwrap().1.len();
@@ -526,6 +538,43 @@ fn fail(base: &[u8]) -> Vec<(&'static str, &'static str, &'static str, Vec<u8>)>
         "non-zero HEAD reserved byte in a 1.0 file",
         edit(base, b"HEAD", |d| d[62] = 1),
     ));
+    let up = |d: &mut Vec<u8>| {
+        d[1] = 1;
+        d[61] = 3;
+    };
+    v.push((
+        "xup.sdv",
+        "Invalid",
+        "up value 7 in a 1.1 file (only 0-6 are defined)",
+        edit(base, b"HEAD", |d| {
+            up(d);
+            d[61] = 7;
+        }),
+    ));
+    v.push((
+        "xup_reserved.sdv",
+        "Invalid",
+        "non-zero HEAD reserved byte 63 in a 1.1 file",
+        edit(base, b"HEAD", |d| {
+            up(d);
+            d[63] = 1;
+        }),
+    ));
+    v.push((
+        "xup_minor.sdv",
+        "Invalid",
+        "up axis 3 in HEAD byte 61 of a 1.0 file (a reserved byte there)",
+        edit(base, b"HEAD", |d| d[61] = 3),
+    ));
+    v.push((
+        "xhead_length_up.sdv",
+        "Invalid",
+        "HEAD of 65 bytes in a 1.1 file",
+        edit(base, b"HEAD", |d| {
+            up(d);
+            d.push(0);
+        }),
+    ));
     v.push((
         "xhead_length.sdv",
         "Invalid",
@@ -585,6 +634,8 @@ pub fn generate(dir: &Path) -> std::io::Result<()> {
             let h = d.header();
             entries.push(json!({
                 "file": name, "class": class, "expect": "ok", "source": what,
+                "version": format!("{}.{}", h.version_major, h.version_minor),
+                "up": UpAxis::to_u8(h.up),
                 "dims": h.dims, "steps": h.steps, "entropy": h.entropy,
                 "top_plane": h.top_plane, "passes": d.passes().len(),
                 "truncated": d.truncated(), "bytes": bytes.len(),
@@ -602,7 +653,9 @@ pub fn generate(dir: &Path) -> std::io::Result<()> {
         std::fs::write(dir.join(name), &bytes)?;
     }
     let manifest = json!({
-        "format": "sdv 1.0 conformance vectors (spec/SDV.md section 14)",
+        "format": "sdv 1.1 conformance vectors (spec/SDV.md section 14)",
+        "up": "the up axis a reader reports (HEAD byte 61, section 5): 0 not recorded, 1 +X, \
+               2 +Y, 3 +Z, 4 -X, 5 -Y, 6 -Z",
         "hash": "SHA-256 of the decoded integer volume: the quantised distance samples after the \
                  full inverse transform, before multiplying by quant_step, as little-endian int32, \
                  x fastest (dims[0]*dims[1]*dims[2]*4 bytes)",

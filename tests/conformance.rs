@@ -69,6 +69,17 @@ fn rust_decoder_matches_the_manifest() {
             }
         };
         assert_eq!(d.truncated(), v["truncated"].as_bool().unwrap(), "{name}");
+        let h = d.header();
+        assert_eq!(
+            v["version"].as_str().unwrap(),
+            format!("{}.{}", h.version_major, h.version_minor),
+            "{name}: version"
+        );
+        assert_eq!(
+            v["up"].as_u64().unwrap(),
+            libsdv::format::UpAxis::to_u8(d.up()) as u64,
+            "{name}: up axis"
+        );
         let want: Vec<&str> = v["pass_hashes"]
             .as_array()
             .unwrap()
@@ -124,6 +135,8 @@ fn every_vector_class_is_present() {
         "no_passes.sdv",
         "ancillary.sdv",
         "minor_plus_one.sdv",
+        "up_z.sdv",
+        "xup.sdv",
         "xsignature.sdv",
         "xcrc_head.sdv",
         "xcritical.sdv",

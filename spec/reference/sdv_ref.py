@@ -169,21 +169,32 @@ def parse(buf):
         pos = dstart + length + 4
 
 
+KNOWN_MINOR = 1  # section 10: this decoder knows versions 1.0 and 1.1
+
+
 def parse_head(d):
     major, minor, flags = struct.unpack_from("<BBH", d, 0)
     if major != 1:
         raise SdvError("NotSupported", f"HEAD: version_major {major}")
-    if len(d) != 64 and minor == 0:
-        raise invalid(f"HEAD: length {len(d)} in a 1.0 file")
+    if len(d) != 64 and minor <= KNOWN_MINOR:
+        raise invalid(f"HEAD: length {len(d)} in a 1.{minor} file")
     dims = struct.unpack_from("<3I", d, 4)
     origin = struct.unpack_from("<3d", d, 16)
     cell, quant = struct.unpack_from("<2d", d, 40)
     steps, entropy, top, sign, thr = struct.unpack_from("<5B", d, 56)
-    reserved = d[61:64]
+    # Section 5: byte 61 is reserved in 1.0 and the up axis from 1.1 on; 62-63 are reserved.
+    up = d[61]
+    reserved = d[61:64] if minor == 0 else d[62:64]
     if flags & 0xFF:
         raise SdvError("NotSupported", f"HEAD: critical flags {flags & 0xFF:#x}")
-    if minor == 0 and any(reserved):
-        raise invalid("HEAD: reserved bytes not zero")
+    if minor <= KNOWN_MINOR and any(reserved):
+        raise invalid(f"HEAD: reserved bytes not zero in a 1.{minor} file")
+    if minor == 0:
+        up = 0
+    elif up > 6:
+        if minor <= KNOWN_MINOR:
+            raise invalid(f"HEAD: up axis {up} is not defined")
+        up = 0  # a value a newer minor may define: not recorded
     if min(dims) < 1:
         raise invalid(f"HEAD: dims {dims}")
     if dims[0] * dims[1] * dims[2] > 1 << 31:
@@ -200,7 +211,7 @@ def parse_head(d):
         raise invalid(f"HEAD: top_plane {top}")
     regions, extents = layout(dims, steps)
     return dict(
-        minor=minor, dims=dims, origin=origin, cell=cell, quant=quant, steps=steps,
+        minor=minor, up=up, dims=dims, origin=origin, cell=cell, quant=quant, steps=steps,
         entropy=entropy, top_plane=top, sign_method=sign, threshold_mode=thr,
         regions=regions, extents=extents,
     )
@@ -730,7 +741,8 @@ def decode(buf, max_passes=None, prefix=None, every_pass=False):
         snapshot()
     coeffs = st.coefficients(head["dims"])
     levels = [volume_hash(inverse(coeffs, head, l)) for l in range(1, head["steps"] // 3 + 1)]
-    info = dict(passes=len(passes), decoded=done, truncated=f["truncated"],
+    info = dict(version=f"1.{head['minor']}", up=head["up"],
+                passes=len(passes), decoded=done, truncated=f["truncated"],
                 have=len(f["payload"]), total=f["total"], payload_offset=f["payload_offset"],
                 levels=levels)
     return info, hashes
@@ -762,6 +774,10 @@ def check_manifest(d):
                     bad += 1
                 continue
             info, hs = decode(buf, every_pass=True)
+            if "up" in v and (info["up"], info["version"]) != (v["up"], v["version"]):
+                print(f"FAIL {v['file']}: version {info['version']} up {info['up']}, "
+                      f"expected {v['version']} up {v['up']}")
+                bad += 1
             if hs != v["pass_hashes"]:
                 first = next((k for k, (a, b) in enumerate(zip(hs, v["pass_hashes"])) if a != b), None)
                 print(f"FAIL {v['file']}: pass hashes differ (first at boundary {first}, "

@@ -4,6 +4,7 @@
 
 use super::canvas::Canvas;
 use super::vertex_normals;
+use crate::format::UpAxis;
 use crate::geometry::{cross, dot, norm, normalize, scale, sub, V3};
 use crate::{Error, Mesh, Result};
 use rayon::prelude::*;
@@ -62,28 +63,19 @@ impl View {
         })
     }
 
-    /// Parses an up axis: `x`, `y`, `z`, `-x`, `-y` or `-z`.
+    /// Parses an up axis: `x`, `y`, `z`, `-x`, `-y` or `-z` ([`UpAxis::parse`]).
     pub fn with_up(self, text: &str) -> Result<View> {
-        let t = text.trim().to_ascii_lowercase();
-        let (neg, axis) = match t.strip_prefix('-') {
-            Some(a) => (true, a),
-            None => (false, t.strip_prefix('+').unwrap_or(&t)),
-        };
-        let up = match axis {
-            "x" => 0,
-            "y" => 1,
-            "z" => 2,
-            _ => {
-                return Err(Error::invalid(format!(
-                    "up axis '{text}': expected x, y, z, -x, -y or -z"
-                )))
-            }
-        };
-        Ok(View {
-            up,
-            up_negative: neg,
+        Ok(self.with_up_axis(UpAxis::parse(text)?))
+    }
+
+    /// This view with `up` pointing up, such as the axis a `.sdv` file records (spec §5).
+    pub fn with_up_axis(self, up: UpAxis) -> View {
+        let (axis, sign) = up.axis();
+        View {
+            up: axis,
+            up_negative: sign < 0.0,
             ..self
-        })
+        }
     }
 
     fn basis(&self) -> (V3, V3, V3) {

@@ -5,6 +5,7 @@ pub(crate) use indicatif::{ProgressBar, ProgressStyle};
 pub(crate) use libsdv::codec::{self, Budget, Decoder, EncodeOptions, Weighting};
 pub(crate) use libsdv::coder::Entropy;
 pub(crate) use libsdv::distance::{mesh_distance_with, DistanceStats, SignOptions, Signing};
+pub(crate) use libsdv::format::UpAxis;
 pub(crate) use libsdv::metric::{compare, CompareOptions};
 pub(crate) use libsdv::threshold::ThresholdMode;
 pub(crate) use libsdv::volume::Sizing;
@@ -61,6 +62,16 @@ pub(crate) struct CodecArgs {
     /// Bit order across subbands: surface (one bit per level, paper VIII) or none (plain SPIHT).
     #[arg(long, value_enum, default_value_t = WeightingArg::Surface)]
     pub(crate) weighting: WeightingArg,
+    /// The axis that points up in the input's coordinates, x, y, z, -x, -y or -z (z for a
+    /// Blender scene, y for glTF), recorded in the file (version 1.1) so that `render`,
+    /// `progressive` and glTF output stand the surface upright. Default: not recorded.
+    #[arg(long, value_parser = parse_up, allow_hyphen_values = true)]
+    pub(crate) up: Option<UpAxis>,
+}
+
+/// Parses `--up`: `x`, `+x`, `-x`, … (spec/SDV.md §5).
+pub(crate) fn parse_up(text: &str) -> std::result::Result<UpAxis, String> {
+    UpAxis::parse(text).map_err(|e| e.to_string())
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -323,7 +334,7 @@ pub(crate) fn encode_options(grid: &GridArgs, c: &CodecArgs) -> EncodeOptions {
             WeightingArg::Surface => Weighting::Surface,
             WeightingArg::None => Weighting::None,
         },
-        up: None,
+        up: c.up,
     }
 }
 
@@ -369,6 +380,7 @@ pub(crate) fn print_sdv_info(d: &Decoder, json: bool) {
     if json {
         let v = serde_json::json!({
             "version": format!("{}.{}", h.version_major, h.version_minor),
+            "up": h.up.map(|u| u.name()),
             "dims": h.dims,
             "origin": h.origin,
             "cell": h.cell,
@@ -413,6 +425,10 @@ pub(crate) fn print_sdv_info(d: &Decoder, json: bool) {
         h.quant_step,
         h.quant_step / h.cell
     );
+    match h.up {
+        Some(u) => println!("up axis       {u}"),
+        None => println!("up axis       not recorded (shown +Y up)"),
+    }
     println!("sign          {}", sign_name(h.sign_method));
     println!("wavelet       {} steps, levels 0..={}", h.steps, d.levels());
     println!(

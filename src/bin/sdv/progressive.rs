@@ -83,7 +83,7 @@ pub(crate) fn run(args: ProgressiveArgs) -> Result<()> {
         .clamp(1, n.max(1));
     let rows = specs.len().div_ceil(cols);
     let opts = view.options()?;
-    let v = view.view()?;
+    let v = view.view(d.up())?;
 
     // Decode every budget first: the camera is framed on the most complete surface (or the
     // original) so that every picture shares it.

@@ -40,9 +40,10 @@ pub(crate) struct ViewArgs {
     /// degrees.
     #[arg(long, default_value = "iso", allow_hyphen_values = true)]
     pub(crate) view: String,
-    /// The axis that points up: x, y, z, -x, -y or -z.
-    #[arg(long, default_value = "y", allow_hyphen_values = true)]
-    pub(crate) up: String,
+    /// The axis that points up: x, y, z, -x, -y or -z (default: the one a .sdv file records,
+    /// else y).
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) up: Option<String>,
     /// Picture size in pixels, WIDTHxHEIGHT.
     #[arg(long, value_parser = parse_dims)]
     pub(crate) size: Option<(usize, usize)>,
@@ -58,8 +59,15 @@ pub(crate) struct ViewArgs {
 }
 
 impl ViewArgs {
-    pub(crate) fn view(&self) -> Result<View> {
-        View::default().with_up(&self.up)?.with(&self.view)
+    /// The camera direction, with `--up` if given, else the up axis `recorded` in the file
+    /// (spec/SDV.md §5), else +Y.
+    pub(crate) fn view(&self, recorded: Option<UpAxis>) -> Result<View> {
+        let v = match (&self.up, recorded) {
+            (Some(text), _) => View::default().with_up(text)?,
+            (None, Some(up)) => View::default().with_up_axis(up),
+            (None, None) => View::default(),
+        };
+        v.with(&self.view)
     }
     pub(crate) fn options(&self) -> Result<RenderOptions> {
         if !(1..=4).contains(&self.supersample) {
@@ -141,8 +149,10 @@ pub(crate) fn run(args: RenderArgs) -> Result<()> {
         view,
     } = args;
     let (w, h) = view.size.unwrap_or((960, 720));
+    let mut recorded = None;
     let m = if is_sdv(&input) {
         let d = open_sdv(&input)?;
+        recorded = d.up();
         let (m, dec) = decode_mesh(&d, &input, budget.budget(), level, None, Default::default())?;
         println!(
             "decoded       {} bytes, {} passes{}, {} triangles",
@@ -167,7 +177,7 @@ pub(crate) fn run(args: RenderArgs) -> Result<()> {
             input.display()
         )));
     }
-    let cam = Camera::fit(&m.positions, &view.view()?, w, h)?;
+    let cam = Camera::fit(&m.positions, &view.view(recorded)?, w, h)?;
     let t = Instant::now();
     let r = stage("rendering", || render::render(&m, &cam, &view.options()?))?;
     r.image.write_png(&output)?;
