@@ -52,7 +52,8 @@ def _scale_property():
 def _scene_unit_property(what):
     return BoolProperty(
         name="Scene Unit",
-        description=f"Apply the current scene's unit (as defined by unit scale) to {what} data",
+        description=f"Apply the current scene's unit (as defined by unit scale) to {what} "
+        "data: the file holds metres",
         default=False,
     )
 
@@ -96,7 +97,7 @@ class _Background:
             job.cancel()
             self._status(context, f"{self.bl_label}: cancelling...")
             return {"RUNNING_MODAL"}
-        if event.type != "TIMER" or event.timer is not self._timer:
+        if event.type != "TIMER":  # any timer: a poll costs nothing
             return {"PASS_THROUGH"}
         p = job.progress
         context.window_manager.progress_update(int(1000 * p.overall))
@@ -131,6 +132,9 @@ class _Background:
             return {"CANCELLED"}
         except (OSError, sdv_lib.SdvError, ValueError) as e:
             self.report({"ERROR"}, f"{self._what()}: {e}")
+            return {"CANCELLED"}
+        except Exception as e:  # noqa: BLE001  (a bug here must not leave the job's state)
+            self.report({"ERROR"}, f"{self._what()}: internal error: {type(e).__name__}: {e}")
             return {"CANCELLED"}
 
     def cancel(self, context):

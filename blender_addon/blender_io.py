@@ -80,10 +80,13 @@ def cached_info(path):
     return info
 
 
-def scale_of(op, context):
+def scale_of(op, context, importing=False):
+    """File units per Blender unit: Scale, times the scene's unit scale (metres per Blender
+    unit) with "Scene Unit"; an import uses the inverse."""
     scale = op.global_scale
-    if getattr(op, "use_scene_unit", False):
-        scale *= context.scene.unit_settings.scale_length
+    if op.use_scene_unit:
+        unit = context.scene.unit_settings.scale_length
+        scale = scale / unit if importing else scale * unit
     return scale
 
 
@@ -105,7 +108,7 @@ def import_matrix(op, context, info):
         how = f"forward {op.axis_forward}, up {op.axis_up}"
         if info.up_axis == sdv_lib.UP_UNKNOWN:
             how += " (the file records no up axis)"
-    return turn * scale_of(op, context), how
+    return turn * scale_of(op, context, importing=True), how
 
 
 # ---------------------------------------------------------------------------------------------

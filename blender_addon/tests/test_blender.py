@@ -480,6 +480,18 @@ check(abs(b_info.cell - 2 * rt_info.cell) < 1e-9 * b_info.cell, f"Scale 2: cell 
 c, e = bbox_offsets(world_verts(import_one(big, global_scale=0.5)), orig_v, rt_info.cell)
 check(c <= 1 and e <= 1, f"  imported at scale 0.5, in place: {c:.3f}, {e:.3f} cells")
 
+# Scene Unit: a scene in centimetres (unit scale 0.01) writes metres, and reads them back.
+bpy.context.scene.unit_settings.scale_length = 0.01
+cm = os.path.join(WORK, "cm.sdv")
+select(monkey)
+bpy.ops.export_scene.sdv(filepath=cm, resolution=64, use_scene_unit=True)
+with open(cm, "rb") as f:
+    cm_info = sdv_lib.read_info(f.read())
+check(abs(cm_info.cell - 0.01 * rt_info.cell) < 1e-9, f"Scene Unit: the file in metres, cell {cm_info.cell:.6f}")
+c, e = bbox_offsets(world_verts(import_one(cm, use_scene_unit=True)), orig_v, rt_info.cell)
+check(c <= 1 and e <= 1, f"  and back in place: {c:.3f}, {e:.3f} cells")
+bpy.context.scene.unit_settings.scale_length = 1.0
+
 # ---------------------------------------------------------------------------------------------
 # Progress and cancelling: the library's callback, the job thread, the modal operator.
 
