@@ -3,7 +3,12 @@
 //! `blender_ext.py`, then `blender_addon/tests/test_blender.py` runs under the `bpy` module of
 //! `.venv-blender/` (installed by `tests/run.sh`) with `BLENDER_USER_RESOURCES` in a scratch
 //! folder: it installs the zip, exports a subdivided monkey, imports it at three budgets and
-//! imports broken files. A missing venv fails the test; it never passes silently.
+//! imports broken files, then runs the regression tests of issue 22 (sign rules and empty
+//! surfaces, flat shading, the level default, axes and scale with the round trips through
+//! `.sdv` and through `sdv decode -o x.glb` and Blender's glTF importer, progress and Esc,
+//! quality targets, export limits, Collection Exporters, the memory refusal). The `ROUND TRIP`
+//! lines of its log give the bounding-box offsets in cells. A missing venv fails the test; it
+//! never passes silently.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
