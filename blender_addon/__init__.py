@@ -265,6 +265,9 @@ class IMPORT_SCENE_OT_sdv(_Background, bpy.types.Operator, ImportHelper):
             return
         level = blender_io.level_of(self, info, used)
         box.label(text=f"Decodes {_size(used)} of {_size(info.file_bytes)} at level {level}")
+        if level <= info.levels:
+            mem = blender_io.cached_decode_memory(self.filepath, level)
+            box.label(text=mem if isinstance(mem, str) else f"Decode memory: about {_size(mem)}")
 
     def invoke(self, context, event):
         self._interactive = True
@@ -425,7 +428,7 @@ class EXPORT_SCENE_OT_sdv(_Background, bpy.types.Operator, ExportHelper):
         layout.prop(self, "axis_up")
         box = layout.box()
         try:
-            objects, est = blender_io.estimate(context, self)
+            objects, est = blender_io.estimate(context, self, in_draw=True)
         except (sdv_lib.SdvError, ValueError) as e:
             box.label(text=str(e), icon="ERROR")
             return

@@ -115,6 +115,23 @@ def import_matrix(op, context, info):
 # Import
 
 
+# (path, mtime, size, level) -> bytes or error text, for the import dialog.
+_memory_cache = {}
+
+
+def cached_decode_memory(path, level):
+    """The working memory of a decode of `path` at `level` (bytes), or an error text."""
+    st = os.stat(path)
+    key = (path, st.st_mtime_ns, st.st_size, level)
+    if key not in _memory_cache:
+        _memory_cache.clear()
+        try:
+            _memory_cache[key] = sdv_lib.decode_memory(read_bytes(path), level)
+        except (OSError, sdv_lib.SdvError) as e:
+            _memory_cache[key] = str(e)
+    return _memory_cache[key]
+
+
 def budget_of(op, info):
     """Bytes the import operator's budget asks for (at least the header). A budget of 0
     bytes or 0 % is a ValueError: it would decode nothing."""
@@ -283,13 +300,15 @@ def _limits_text(op):
     return "mesh objects" + (" (" + ", ".join(parts) + ")" if parts else "")
 
 
-def bounds(context, objects, matrix, apply_modifiers):
+def bounds(context, objects, matrix, evaluated):
     """The file-coordinate bounding box of `objects` from their bounding boxes (cheap: no
-    triangles are gathered), or None when there is none."""
-    depsgraph = context.evaluated_depsgraph_get()
+    triangles are gathered), or None when there is none. `evaluated` asks the depsgraph for
+    the modifiers' result; a dialog's draw uses the objects' own boxes (what the viewport last
+    evaluated), as it may not evaluate."""
+    depsgraph = context.evaluated_depsgraph_get() if evaluated else None
     pts = []
     for obj in objects:
-        src = obj.evaluated_get(depsgraph) if apply_modifiers else obj
+        src = obj.evaluated_get(depsgraph) if evaluated else obj
         corners = np.array([tuple(c) for c in src.bound_box], dtype=np.float64)
         m = np.array(obj.matrix_world, dtype=np.float64)
         pts.append((corners @ m[:3, :3].T + m[:3, 3]) @ matrix.T)
@@ -305,10 +324,10 @@ def grid_args(op):
     return 0, op.cell
 
 
-def estimate(context, op):
+def estimate(context, op, in_draw=False):
     """(objects, EncodeEstimate or None) for the export operator's current settings."""
     objects = export_objects(context, op)
-    box = bounds(context, objects, export_matrix(op, context), op.apply_modifiers)
+    box = bounds(context, objects, export_matrix(op, context), op.apply_modifiers and not in_draw)
     if box is None:
         return objects, None
     resolution, cell = grid_args(op)

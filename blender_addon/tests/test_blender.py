@@ -26,10 +26,13 @@ ADDON = os.path.dirname(HERE)
 MODULE = "bl_ext.user_default.sdv_io"
 
 
+T0 = time.time()
+
+
 def check(cond, what):
     if not cond:
         raise AssertionError(what)
-    print("ok  ", what, flush=True)
+    print(f"ok   {time.time() - T0:5.1f} s  {what}", flush=True)
 
 
 def plain_python_checks():
@@ -313,8 +316,8 @@ check(
     f"{info.file_bytes} bytes" in shown and f"{info.passes} passes" in shown and " x ".join(map(str, info.dims)) in shown,
     f"dialog shows size, passes, grid: {shown[:120]}",
 )
-check("fraction" in fake.layout.props and "at level 0" in shown and "Up axis: Z" in shown,
-      "dialog shows the slider, level 0, the recorded up axis")
+check("fraction" in fake.layout.props and "at level 0" in shown and "Up axis: Z" in shown
+      and "Decode memory: about" in shown, "dialog shows the slider, level 0, the recorded up axis, the memory")
 fake = fake_op(bpy.ops.import_scene.sdv, filepath=path, fraction=0.0)
 op_cls.draw(fake, bpy.context)
 check(any("0 %" in t for t in fake.layout.texts), "dialog flags a 0 % budget")
@@ -512,7 +515,7 @@ except sdv_lib.SdvCancelled:
     check(True, "a cancelled encode raises SdvCancelled")
 else:
     raise AssertionError("cancel ignored")
-job = jobs.Job(lambda p: sdv_lib.encode(pos, idx, resolution=128, progress=p)).start()
+job = jobs.Job(lambda p: sdv_lib.encode(pos, idx, resolution=96, progress=p)).start()
 seen = []
 while not job.wait(0.01):
     seen.append(job.progress.overall)
@@ -592,7 +595,7 @@ check(res == {"FINISHED"} and os.path.exists(mp) and wm.handlers and wm.begun ==
       f"modal export: {len(wm.updates)} progress updates, {reports[-1][1][:60]}...")
 cp = os.path.join(WORK, "modal_cancelled.sdv")
 res, reports, wm = run_modal(bpy.ops.export_scene.sdv, addon.EXPORT_SCENE_OT_sdv, esc_after=0,
-                             filepath=cp, resolution=160)
+                             filepath=cp, resolution=96)
 check(res == {"CANCELLED"} and not os.path.exists(cp) and "cancelled" in reports[-1][1]
       and wm.ended == 1, f"Esc cancels an export: {reports[-1]}")
 n = len(bpy.data.objects)
@@ -607,16 +610,19 @@ check(res == {"CANCELLED"} and len(bpy.data.objects) == n + 1, f"Esc cancels an 
 full = os.path.join(WORK, "q_full.sdv")
 q = os.path.join(WORK, "q_psnr.sdv")
 select(monkey)
-bpy.ops.export_scene.sdv(filepath=full, resolution=64)
-bpy.ops.export_scene.sdv(filepath=q, resolution=64, quality="PSNR", target_psnr=45.0)
+bpy.ops.export_scene.sdv(filepath=full, resolution=48)
+bpy.ops.export_scene.sdv(filepath=q, resolution=48, quality="PSNR", target_psnr=45.0)
 qe = os.path.join(WORK, "q_error.sdv")
-bpy.ops.export_scene.sdv(filepath=qe, resolution=64, quality="ERROR", target_error=0.01)
+bpy.ops.export_scene.sdv(filepath=qe, resolution=48, quality="ERROR", target_error=0.01)
 sizes = [os.path.getsize(p) for p in (qe, q, full)]
 check(sizes[0] < sizes[1] < sizes[2], f"quality targets cut the file: 1% error {sizes[0]} B, 45 dB {sizes[1]} B, all {sizes[2]} B")
 expect_error(bpy.ops.export_scene.sdv, ["not both"], "a size cap and a quality target together",
              filepath=q, resolution=64, quality="PSNR", target_psnr=45.0, target_kb=5.0)
 
-# Limits: a hidden cube far off and a cube in another collection.
+# Limits: a hidden cube far off and a cube in another collection (besides a plain monkey).
+clear_scene()
+bpy.ops.mesh.primitive_monkey_add()
+monkey = bpy.context.active_object
 bpy.ops.mesh.primitive_cube_add(location=(20.0, 0.0, 0.0))
 hidden = bpy.context.active_object
 hidden.hide_set(True)
