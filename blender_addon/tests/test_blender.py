@@ -473,6 +473,18 @@ lo, hi = bbox(world_verts(turned))
 lo0, hi0 = bbox(orig_v)
 check(abs((hi[1] - lo[1]) - (hi0[2] - lo0[2])) < 2 * y_info.cell,
       "  Up from File off: the default Forward/Up apply (the file's Y stays Blender's Y)")
+# A file from another tool: the monkey in Y-up coordinates (as OBJ and glTF hold them),
+# encoded by `sdv encode --up y`; imported upright and in place.
+yv = [(x, z, -y) for x, y, z in orig_v]
+_, orig_tris = world_triangles(monkey)
+y_ply = os.path.join(WORK, "yup_cli.ply")
+write_ply(y_ply, yv, orig_tris)
+y_cli = os.path.join(WORK, "yup_cli.sdv")
+out = subprocess.run([SDV, "encode", y_ply, "-o", y_cli, "-r", "64", "--up", "y"], capture_output=True, text=True)
+check(out.returncode == 0, f"sdv encode --up y: {out.stderr.strip()[:200]}")
+c, e = bbox_offsets(world_verts(import_one(y_cli)), orig_v, y_info.cell)
+check(c <= 1 and e <= 1, f"  imported upright and in place: {c:.3f}, {e:.3f} cells")
+
 # Scale: twice as large in the file, halved again on import.
 big = os.path.join(WORK, "big.sdv")
 select(monkey)
