@@ -90,10 +90,18 @@ def scale_of(op, context, importing=False):
     return scale
 
 
+def _turn(forward, up, to_file):
+    """Blender -> file axes (`to_file`) or file -> Blender, for a file's Forward/Up."""
+    if forward[-1] == up[-1]:
+        raise ValueError(f"Forward {forward} and Up {up} must be different axes")
+    if to_file:
+        return np.array(axis_conversion(to_forward=forward, to_up=up), dtype=float)
+    return np.array(axis_conversion(from_forward=forward, from_up=up), dtype=float)
+
+
 def export_matrix(op, context):
     """Blender world -> file coordinates: the axes turned by Forward/Up, times the scale."""
-    turn = np.array(axis_conversion(to_forward=op.axis_forward, to_up=op.axis_up), dtype=float)
-    return turn * scale_of(op, context)
+    return _turn(op.axis_forward, op.axis_up, True) * scale_of(op, context)
 
 
 def import_matrix(op, context, info):
@@ -102,9 +110,7 @@ def import_matrix(op, context, info):
     if op.use_file_up and info.up_name in FROM_RECORDED_UP:
         turn, how = FROM_RECORDED_UP[info.up_name], f"up {info.up_name} from the file"
     else:
-        turn = np.array(
-            axis_conversion(from_forward=op.axis_forward, from_up=op.axis_up), dtype=float
-        )
+        turn = _turn(op.axis_forward, op.axis_up, False)
         how = f"forward {op.axis_forward}, up {op.axis_up}"
         if info.up_axis == sdv_lib.UP_UNKNOWN:
             how += " (the file records no up axis)"

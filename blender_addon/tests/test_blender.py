@@ -485,6 +485,14 @@ check(out.returncode == 0, f"sdv encode --up y: {out.stderr.strip()[:200]}")
 c, e = bbox_offsets(world_verts(import_one(y_cli)), orig_v, y_info.cell)
 check(c <= 1 and e <= 1, f"  imported upright and in place: {c:.3f}, {e:.3f} cells")
 
+fake = fake_op(bpy.ops.export_scene.sdv, axis_forward="Z", axis_up="Z", use_selection=False)
+try:
+    blender_io.export_matrix(fake, bpy.context)
+except ValueError as e:
+    check("different axes" in str(e), f"Forward = Up is a clear error: {e}")
+else:
+    raise AssertionError("Forward = Up accepted")
+
 # Scale: twice as large in the file, halved again on import.
 big = os.path.join(WORK, "big.sdv")
 select(monkey)
