@@ -542,7 +542,7 @@ while not job.wait(0.01):
     if job.progress.calls > 0:
         job.cancel()
 check(isinstance(job.error, sdv_lib.SdvCancelled) and seen == sorted(seen),
-      f"a job cancelled mid-way ({len(seen)} polls, {max(seen, default=0):.2f} done)")
+      f"a job cancelled once it reported ({len(seen)} polls, {max(seen, default=0):.2f} done)")
 
 
 class FakeWM:
