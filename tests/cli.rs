@@ -106,3 +106,96 @@ fn remesh_then_compare() {
     assert!(info.contains("genus 2"), "{info}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `sdv encode --up` records the up axis (HEAD byte 61, version 1.1) and `sdv info` prints it;
+/// `sdv render` and `sdv progressive` default to it, so a +Z-up file renders upright exactly as
+/// with an explicit `--up z`, and unlike the +Y default of an unrecorded file.
+#[test]
+fn recorded_up_axis_renders_upright() {
+    let dir = scratch("up");
+    let p = |n: &str| dir.join(n).to_string_lossy().into_owned();
+    let bunny = data("bunny_npm.ply");
+    let enc = |out: &str, up: &[&str]| {
+        let mut args = vec!["encode", &bunny, "-o", out, "--resolution", "28"];
+        args.extend_from_slice(up);
+        let (code, _, err) = sdv(&args);
+        assert_eq!(code, 0, "{err}");
+    };
+    let (z, plain) = (p("z.sdv"), p("plain.sdv"));
+    enc(&z, &["--up", "z"]);
+    enc(&plain, &[]);
+    let z_bytes = std::fs::read(&z).unwrap();
+    let plain_bytes = std::fs::read(&plain).unwrap();
+    // Only the version and byte 61 of HEAD (and HEAD's CRC) differ.
+    assert_eq!(z_bytes.len(), plain_bytes.len());
+    let diff: Vec<usize> = (0..z_bytes.len())
+        .filter(|&i| z_bytes[i] != plain_bytes[i])
+        .collect();
+    let head = 16; // signature 8, HEAD length and tag 8
+    assert_eq!(&diff[..2], &[head + 1, head + 61], "{diff:?}");
+    assert!(diff[2..]
+        .iter()
+        .all(|&i| (head + 64..head + 68).contains(&i)));
+    assert_eq!((z_bytes[head + 1], z_bytes[head + 61]), (1, 3));
+    let info = |f: &str| -> serde_json::Value {
+        let (code, out, err) = sdv(&["info", f, "--json"]);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str(&out).unwrap()
+    };
+    assert_eq!(info(&z)["up"], "+z");
+    assert_eq!(info(&z)["version"], "1.1");
+    assert!(info(&plain)["up"].is_null());
+    assert_eq!(info(&plain)["version"], "1.0");
+    let (_, text, _) = sdv(&["info", &z]);
+    assert!(text.contains("up axis       +Z"), "{text}");
+
+    let render = |f: &str, out: &str, up: &[&str]| -> Vec<u8> {
+        let mut args = vec![
+            "render",
+            f,
+            "-o",
+            out,
+            "--size",
+            "96x72",
+            "--supersample",
+            "1",
+        ];
+        args.extend_from_slice(up);
+        let (code, _, err) = sdv(&args);
+        assert_eq!(code, 0, "{err}");
+        std::fs::read(out).unwrap()
+    };
+    let by_default = render(&z, &p("z.png"), &[]);
+    let explicit = render(&z, &p("z_explicit.png"), &["--up", "z"]);
+    let y_up = render(&z, &p("z_y.png"), &["--up", "y"]);
+    assert_eq!(by_default, explicit, "a +Z file renders as with --up z");
+    assert_ne!(by_default, y_up, "and --up still wins");
+    assert_eq!(render(&plain, &p("plain.png"), &[]), y_up, "unrecorded: +Y");
+    let sheet = |f: &str, out: &str, up: &[&str]| -> Vec<u8> {
+        let mut args = vec![
+            "progressive",
+            f,
+            "-o",
+            out,
+            "--bytes",
+            "1500,all",
+            "--size",
+            "64x48",
+            "--supersample",
+            "1",
+        ];
+        args.extend_from_slice(up);
+        let (code, _, err) = sdv(&args);
+        assert_eq!(code, 0, "{err}");
+        std::fs::read(out).unwrap()
+    };
+    assert_eq!(
+        sheet(&z, &p("s.png"), &[]),
+        sheet(&z, &p("s_z.png"), &["--up", "z"])
+    );
+    // A bad axis is one clear error.
+    let (code, _, err) = sdv(&["encode", &bunny, "-o", &p("w.sdv"), "--up", "w"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("up axis 'w'"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

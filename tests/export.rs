@@ -124,23 +124,37 @@ fn gltf_output_passes_the_khronos_validator() {
     let (sdv_path, _) = bunny_sdv();
     let dir = scratch("validator");
     let glb = dir.join("bunny.glb");
+    let flat = dir.join("bunny flat.glb");
     let text = dir.join("bunny two.gltf");
+    let lods = dir.join("bunny lods.gltf");
+    let up = dir.join("bunny up.glb");
+    let budgets = ["--bytes", "1KB,3KB,all"];
+    sdv(&[&["decode", s(sdv_path), "-o", s(&glb)], &budgets[..]].concat());
     sdv(&[
-        "decode",
-        s(sdv_path),
-        "-o",
-        s(&glb),
-        "--bytes",
-        "1KB,3KB,all",
-    ]);
+        &["decode", s(sdv_path), "-o", s(&flat), "--no-lod"],
+        &budgets[..],
+    ]
+    .concat());
+    sdv(&[&["decode", s(sdv_path), "-o", s(&lods)], &budgets[..]].concat());
     sdv(&["decode", s(sdv_path), "-o", s(&text), "--bytes", "2500"]);
     assert!(dir.join("bunny two.bin").is_file());
+    let z_up = dir.join("z.sdv");
+    sdv(&[
+        "encode",
+        s(&data("bunny_npm.ply")),
+        "-o",
+        s(&z_up),
+        "--resolution",
+        "24",
+        "--up",
+        "-x",
+    ]);
+    sdv(&["decode", s(&z_up), "-o", s(&up), "--bytes", "1KB,2KB,all"]);
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/gltf_validate.js");
     let out = Command::new("node")
         .arg(&script)
         .arg(&modules)
-        .arg(&glb)
-        .arg(&text)
+        .args([&glb, &flat, &text, &lods, &up])
         .output()
         .unwrap();
     let report = String::from_utf8_lossy(&out.stdout);
@@ -149,15 +163,199 @@ fn gltf_output_passes_the_khronos_validator() {
         "validator found problems:\n{report}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert_eq!(
-        report
-            .lines()
-            .filter(|l| l.ends_with("errors=0 warnings=0 infos=0 hints=0"))
-            .count(),
-        2,
+    // Files with levels of detail get one message, that the validator does not know MSFT_lod
+    // (it checks the rest of the file); the others none.
+    let clean = "errors=0 warnings=0 infos=0 hints=0";
+    let one_info = "errors=0 warnings=0 infos=1 hints=0";
+    let lines: Vec<&str> = report.lines().collect();
+    let status = |f: &Path| {
+        let f = f.to_str().unwrap();
+        let l = lines.iter().find(|l| l.starts_with(f)).expect(f);
+        l[f.len() + 1..].to_string()
+    };
+    assert_eq!(status(&flat), clean, "{report}");
+    assert_eq!(status(&text), clean, "{report}");
+    for f in [&glb, &lods, &up] {
+        assert_eq!(status(f), one_info, "{report}");
+    }
+    let messages: Vec<&&str> = lines.iter().filter(|l| l.starts_with("  ")).collect();
+    assert_eq!(messages.len(), 3, "{report}");
+    assert!(
+        messages
+            .iter()
+            .all(|m| m.contains("UNSUPPORTED_EXTENSION") && m.contains("MSFT_lod")),
         "{report}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+}
+
+/// The document and every scene's mesh, in scene order.
+fn gltf_scenes(path: &Path) -> (::gltf::Document, Vec<Mesh>) {
+    let (doc, _, _) = ::gltf::import(path).unwrap();
+    let meshes = (0..doc.scenes().len()).map(|k| lod_mesh(path, k)).collect();
+    (doc, meshes)
+}
+
+/// `sdv decode` to glTF is +Y up (glTF 2.0 §3.4): a file recorded +Z up (a Blender scene) gives
+/// the positions of its PLY decoding turned by (x, y, z) → (x, z, −y), exactly; an unrecorded
+/// file keeps them.
+#[test]
+fn gltf_of_a_z_up_file_is_y_up() {
+    let dir = scratch("yup");
+    let bunny = data("bunny_npm.ply");
+    for (up, turn) in [
+        (
+            Some("z"),
+            (|p: [f32; 3]| [p[0], p[2], -p[1]]) as fn([f32; 3]) -> [f32; 3],
+        ),
+        (Some("-x"), |p| [p[1], -p[0], p[2]]),
+        (None, |p| p),
+    ] {
+        let file = dir.join("b.sdv");
+        let mut args = vec!["encode", s(&bunny), "-o", s(&file), "--resolution", "32"];
+        if let Some(u) = up {
+            args.extend(["--up", u]);
+        }
+        sdv(&args);
+        let ply = dir.join("b.ply");
+        let glb = dir.join("b.glb");
+        sdv(&["decode", s(&file), "-o", s(&ply)]);
+        let out = sdv(&["decode", s(&file), "-o", s(&glb)]);
+        assert_eq!(out.contains("turned to +Y up"), up.is_some(), "{out}");
+        let want: Vec<[f32; 3]> = mesh::read(&ply)
+            .unwrap()
+            .positions
+            .into_iter()
+            .map(turn)
+            .collect();
+        let (_, scenes) = gltf_scenes(&glb);
+        assert_eq!(scenes.len(), 1);
+        assert_eq!(scenes[0].positions, want, "up {up:?}");
+        // The bounding box: for +Z up the glTF's height (y) is the PLY's z extent.
+        let extent = |v: &[[f32; 3]], a: usize| {
+            let (lo, hi) = v.iter().fold((f32::MAX, f32::MIN), |(lo, hi), p| {
+                (lo.min(p[a]), hi.max(p[a]))
+            });
+            hi - lo
+        };
+        if up == Some("z") {
+            let ply = mesh::read(&ply).unwrap().positions;
+            assert_eq!(extent(&scenes[0].positions, 1), extent(&ply, 2));
+            assert_eq!(extent(&scenes[0].positions, 2), extent(&ply, 1));
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Several budgets are levels of detail: each mesh strictly lighter than the next, declared by
+/// `MSFT_lod` on the finest node (next finest first) with the extension in `extensionsUsed`,
+/// and one scene per budget whose default is the finest. Each level's error against the
+/// complete file, measured here with the metric of `sdv compare`, is what `sdv decode` printed.
+#[test]
+fn gltf_budgets_are_levels_of_detail() {
+    let (sdv_path, bytes) = bunny_sdv();
+    let dir = scratch("lod");
+    let glb = dir.join("lod.glb");
+    let out = sdv(&[
+        "decode",
+        s(sdv_path),
+        "-o",
+        s(&glb),
+        "--bytes",
+        "1KB,2KB,4KB,all",
+    ]);
+    let (doc, scenes) = gltf_scenes(&glb);
+    assert_eq!(scenes.len(), 4);
+    let tris: Vec<usize> = scenes.iter().map(|m| m.triangles.len()).collect();
+    assert!(
+        tris.windows(2).all(|w| w[0] < w[1]),
+        "{tris:?}
+{out}"
+    );
+    let json = doc.as_json();
+    assert_eq!(json.extensions_used, ["MSFT_lod"]);
+    assert_eq!(doc.default_scene().unwrap().index(), 3);
+    let text = std::fs::read(&glb).unwrap();
+    let glb_json = ::gltf::Glb::from_slice(&text).unwrap().json;
+    let v: serde_json::Value = serde_json::from_slice(&glb_json).unwrap();
+    assert_eq!(
+        v["nodes"][3]["extensions"]["MSFT_lod"]["ids"],
+        serde_json::json!([2, 1, 0])
+    );
+    for n in 0..3 {
+        assert!(v["nodes"][n].get("extensions").is_none());
+    }
+    // The complete budget is the file's full-resolution surface, as `sdv decode` to PLY gives.
+    let full = surface::extract_mesh(
+        &Decoder::open(bytes)
+            .unwrap()
+            .decode(Budget::All, 0)
+            .unwrap()
+            .volume,
+    );
+    assert_eq!(tris[3], full.triangles.len());
+    // The coarser levels: their PSNR against the complete file as printed.
+    let printed: Vec<f64> = out
+        .lines()
+        .filter(|l| l.starts_with("lod ") && l.contains(" dB against"))
+        .map(|l| {
+            let i = l.find(" dB against").unwrap();
+            let start = l[..i].rfind(' ').unwrap() + 1;
+            l[start..i].parse().unwrap_or(f64::INFINITY)
+        })
+        .collect();
+    assert_eq!(printed.len(), 4, "{out}");
+    let metric = libsdv::metric::CompareOptions {
+        samples: 100_000,
+        ..Default::default()
+    };
+    // libsdv's reader takes the default scene: the finest.
+    assert_eq!(mesh::read(&glb).unwrap().triangles.len(), tris[3]);
+    for (k, lod) in scenes.iter().enumerate().take(3) {
+        let c = libsdv::metric::compare(&full, lod, &metric).unwrap();
+        assert!(
+            (c.psnr - printed[k]).abs() < 0.02,
+            "{k}: {} vs {}",
+            c.psnr,
+            printed[k]
+        );
+    }
+    // Out of order is an error naming the budgets.
+    let bad = Command::new(env!("CARGO_BIN_EXE_sdv"))
+        .args(["decode", s(sdv_path), "-o", s(&glb), "--bytes", "4KB,1KB"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("increasing order"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Scene `k` of a glTF file as a mesh.
+fn lod_mesh(path: &Path, k: usize) -> Mesh {
+    let (doc, buffers, _) = ::gltf::import(path).unwrap();
+    let scene = doc.scenes().nth(k).unwrap();
+    let prim = scene
+        .nodes()
+        .next()
+        .unwrap()
+        .mesh()
+        .unwrap()
+        .primitives()
+        .next()
+        .unwrap();
+    let r = prim.reader(|b| Some(&buffers[b.index()]));
+    let positions: Vec<[f32; 3]> = r.read_positions().unwrap().collect();
+    let idx: Vec<u32> = r.read_indices().unwrap().into_u32().collect();
+    Mesh {
+        positions,
+        triangles: idx.chunks(3).map(|c| [c[0], c[1], c[2]]).collect(),
+    }
 }
 
 #[test]

@@ -1,8 +1,13 @@
-//! glTF 2.0 output (Khronos glTF 2.0 specification: 3.6 buffers, 3.6.2 accessors, 3.7 meshes,
-//! 4.4 GLB): one mesh per part, each with positions, unit normals and `u32` indices, one node and
-//! one scene per part named after it, so several decoded budgets fit one file.
+//! glTF 2.0 output (Khronos glTF 2.0 specification: 3.4 coordinate system, 3.6 buffers, 3.6.2
+//! accessors, 3.7 meshes, 4.4 GLB): one mesh per part, each with positions, unit normals and
+//! `u32` indices, one node and one scene per part named after it, so several decoded budgets fit
+//! one file. Coordinates are turned to +Y up (3.4) from the up axis a `.sdv` file records.
+//! Several parts can also be declared levels of detail of one object with the `MSFT_lod`
+//! extension (github.com/KhronosGroup/glTF/tree/main/extensions/2.0/Vendor/MSFT_lod): the last
+//! part's node, the finest, lists the others, next finest first.
 
 use super::vertex_normals;
+use crate::format::UpAxis;
 use crate::io::write_atomic;
 use crate::{Error, Mesh, Result};
 use gltf_json as json;
@@ -19,6 +24,18 @@ pub struct Part<'a> {
     pub mesh: &'a Mesh,
 }
 
+/// How the parts are written.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Options {
+    /// The up axis of the parts' coordinates (spec/SDV.md §5): positions and normals are turned
+    /// by [`UpAxis::rotation_to_y_up`] so that the file is +Y up as glTF requires; `None` (not
+    /// recorded) and `+Y` write them as they are.
+    pub up: Option<UpAxis>,
+    /// Declare the parts levels of detail of one object (`MSFT_lod` in `extensionsUsed`, on the
+    /// last part's node), as well as one scene each.
+    pub lod: bool,
+}
+
 /// The generator string written in `asset.generator`.
 pub fn generator() -> String {
     format!("libsdv {}", env!("CARGO_PKG_VERSION"))
@@ -28,6 +45,11 @@ pub fn generator() -> String {
 /// for a `.gltf` beside a `.bin`, or put the buffer in a GLB's BIN chunk. The default scene is
 /// the last part's. A part with no triangles becomes a scene whose node has no mesh.
 pub fn document(parts: &[Part]) -> Result<(json::Root, Vec<u8>)> {
+    document_with(parts, &Options::default())
+}
+
+/// [`document`] with `opts`: coordinates turned to +Y up, and the parts as levels of detail.
+pub fn document_with(parts: &[Part], opts: &Options) -> Result<(json::Root, Vec<u8>)> {
     if parts.is_empty() {
         return Err(Error::invalid("glTF: nothing to write (no meshes)"));
     }
@@ -51,8 +73,10 @@ pub fn document(parts: &[Part]) -> Result<(json::Root, Vec<u8>)> {
     });
     let mut bin: Vec<u8> = Vec::new();
     let buffer = json::Index::<json::Buffer>::new(0);
+    let mut nodes = Vec::with_capacity(parts.len());
     for (p, part) in parts.iter().enumerate() {
-        let mesh = part.mesh;
+        let turned = opts.up.map(|u| rotated(part.mesh, u));
+        let mesh = turned.as_ref().unwrap_or(part.mesh);
         let mut node = json::Node {
             name: Some(part.name.to_string()),
             ..Default::default()
@@ -157,6 +181,7 @@ pub fn document(parts: &[Part]) -> Result<(json::Root, Vec<u8>)> {
             node.mesh = Some(m);
         }
         let n = root.push(node);
+        nodes.push(n);
         let s = root.push(json::Scene {
             extensions: None,
             extras: Default::default(),
@@ -164,6 +189,11 @@ pub fn document(parts: &[Part]) -> Result<(json::Root, Vec<u8>)> {
             nodes: vec![n],
         });
         root.scene = Some(s);
+    }
+    if opts.lod && nodes.len() > 1 {
+        // The node's `MSFT_lod` object itself is added by `to_json` (gltf-json has no field
+        // for it); nodes are one per part, in order.
+        root.extensions_used.push(MSFT_LOD.to_string());
     }
     if bin.len() > u32::MAX as usize - 1024 {
         return Err(Error::TooLarge(format!(
@@ -184,6 +214,27 @@ pub fn document(parts: &[Part]) -> Result<(json::Root, Vec<u8>)> {
         });
     }
     Ok((root, bin))
+}
+
+/// The extension that declares levels of detail.
+pub const MSFT_LOD: &str = "MSFT_lod";
+
+/// `mesh` with its positions turned from `up` to +Y up (exact: the rotation only permutes and
+/// negates coordinates).
+fn rotated(mesh: &Mesh, up: UpAxis) -> Mesh {
+    let r = up.rotation_to_y_up();
+    let positions = mesh
+        .positions
+        .iter()
+        .map(|p| {
+            let p = p.map(f64::from);
+            [0, 1, 2].map(|i| (r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2]) as f32)
+        })
+        .collect();
+    Mesh {
+        positions,
+        triangles: mesh.triangles.clone(),
+    }
 }
 
 /// Appends one buffer view of `bytes` (whole `f32`/`u32` items, so 4-byte aligned).
@@ -227,10 +278,36 @@ fn json_error(e: impl std::fmt::Display) -> Error {
     Error::invalid(format!("glTF: cannot serialise the document: {e}"))
 }
 
+/// The document as JSON; with `MSFT_lod` in `extensionsUsed`, the last node (the finest part)
+/// gets `extensions.MSFT_lod.ids`: the other nodes, next finest first.
+fn to_json(root: &json::Root, pretty: bool) -> Result<Vec<u8>> {
+    if !root.extensions_used.iter().any(|e| e == MSFT_LOD) {
+        return if pretty {
+            json::serialize::to_vec_pretty(root).map_err(json_error)
+        } else {
+            json::serialize::to_vec(root).map_err(json_error)
+        };
+    }
+    let mut v = serde_json::to_value(root).map_err(json_error)?;
+    let n = root.nodes.len();
+    let ids: Vec<usize> = (0..n - 1).rev().collect();
+    v["nodes"][n - 1]["extensions"] = serde_json::json!({ MSFT_LOD: { "ids": ids } });
+    if pretty {
+        serde_json::to_vec_pretty(&v).map_err(json_error)
+    } else {
+        serde_json::to_vec(&v).map_err(json_error)
+    }
+}
+
 /// The parts as one binary glTF (GLB) file.
 pub fn glb_bytes(parts: &[Part]) -> Result<Vec<u8>> {
-    let (root, bin) = document(parts)?;
-    let text = json::serialize::to_vec(&root).map_err(json_error)?;
+    glb_bytes_with(parts, &Options::default())
+}
+
+/// [`glb_bytes`] with `opts`.
+pub fn glb_bytes_with(parts: &[Part], opts: &Options) -> Result<Vec<u8>> {
+    let (root, bin) = document_with(parts, opts)?;
+    let text = to_json(&root, false)?;
     let glb = ::gltf::binary::Glb {
         header: ::gltf::binary::Header {
             magic: *b"glTF",
@@ -247,11 +324,16 @@ pub fn glb_bytes(parts: &[Part]) -> Result<Vec<u8>> {
 /// The parts as a `.gltf` JSON text whose buffer is the file `bin_uri` (relative to it), and
 /// that buffer's bytes.
 pub fn gltf_text(parts: &[Part], bin_uri: &str) -> Result<(String, Vec<u8>)> {
-    let (mut root, bin) = document(parts)?;
+    gltf_text_with(parts, bin_uri, &Options::default())
+}
+
+/// [`gltf_text`] with `opts`.
+pub fn gltf_text_with(parts: &[Part], bin_uri: &str, opts: &Options) -> Result<(String, Vec<u8>)> {
+    let (mut root, bin) = document_with(parts, opts)?;
     if let Some(b) = root.buffers.first_mut() {
         b.uri = Some(uri_escape(bin_uri));
     }
-    let text = json::serialize::to_string_pretty(&root).map_err(json_error)?;
+    let text = String::from_utf8(to_json(&root, true)?).map_err(json_error)?;
     Ok((text, bin))
 }
 
@@ -271,6 +353,11 @@ fn uri_escape(name: &str) -> String {
 /// Writes `parts` to `path`: `.glb` as one binary file, `.gltf` as JSON with its buffer in a
 /// `.bin` file of the same stem beside it.
 pub fn write(path: &Path, parts: &[Part]) -> Result<()> {
+    write_with(path, parts, &Options::default())
+}
+
+/// [`write`] with `opts`.
+pub fn write_with(path: &Path, parts: &[Part], opts: &Options) -> Result<()> {
     let name = path.display().to_string();
     let ext = path
         .extension()
@@ -283,7 +370,7 @@ pub fn write(path: &Path, parts: &[Part]) -> Result<()> {
     };
     match ext.as_str() {
         "glb" => {
-            let bytes = glb_bytes(parts).map_err(named)?;
+            let bytes = glb_bytes_with(parts, opts).map_err(named)?;
             write_atomic(path, |w: &mut dyn Write| w.write_all(&bytes))
         }
         "gltf" => {
@@ -292,7 +379,7 @@ pub fn write(path: &Path, parts: &[Part]) -> Result<()> {
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .ok_or_else(|| Error::invalid(format!("{name}: not a file name")))?;
-            let (text, bin) = gltf_text(parts, &bin_name).map_err(named)?;
+            let (text, bin) = gltf_text_with(parts, &bin_name, opts).map_err(named)?;
             if !bin.is_empty() {
                 write_atomic(&bin_path, |w: &mut dyn Write| w.write_all(&bin))?;
             }

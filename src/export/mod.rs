@@ -5,6 +5,7 @@ pub mod canvas;
 pub mod exr;
 pub mod font;
 pub mod gltf;
+pub mod lod;
 pub mod nrrd;
 pub mod plot;
 pub mod render;
