@@ -480,6 +480,59 @@ mod tests {
     }
 
     #[test]
+    fn every_up_axis_becomes_plus_y() {
+        for up in UpAxis::ALL {
+            let v = up.vector().map(|c| c as f32);
+            let m = Mesh {
+                positions: vec![[0.0; 3], v, [v[1], v[2], v[0]]],
+                triangles: vec![[0, 1, 2]],
+            };
+            let part = [Part {
+                name: "a",
+                mesh: &m,
+            }];
+            let opts = Options {
+                up: Some(up),
+                lod: false,
+            };
+            let back =
+                crate::mesh::read_bytes("t.glb", &glb_bytes_with(&part, &opts).unwrap()).unwrap();
+            assert_eq!(back.positions[1], [0.0, 1.0, 0.0], "{up}");
+            assert_eq!(back.triangles, m.triangles, "winding kept: no mirror");
+        }
+    }
+
+    #[test]
+    fn lods_are_declared_on_the_finest_node() {
+        let a = tetra();
+        let parts = [
+            Part {
+                name: "coarse",
+                mesh: &a,
+            },
+            Part {
+                name: "fine",
+                mesh: &a,
+            },
+        ];
+        let opts = Options {
+            up: None,
+            lod: true,
+        };
+        let (text, _) = gltf_text_with(&parts, "x.bin", &opts).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v["extensionsUsed"], serde_json::json!([MSFT_LOD]));
+        assert_eq!(
+            v["nodes"][1]["extensions"][MSFT_LOD]["ids"],
+            serde_json::json!([0])
+        );
+        assert!(v.get("extensionsRequired").is_none());
+        // One part: nothing to declare.
+        let (text, _) = gltf_text_with(&parts[..1], "x.bin", &opts).unwrap();
+        assert!(!text.contains(MSFT_LOD));
+    }
+
+    #[test]
     fn gltf_text_names_its_buffer() {
         let m = tetra();
         let (text, bin) = gltf_text(

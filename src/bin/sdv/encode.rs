@@ -152,6 +152,9 @@ fn finish(
         .map_err(|e| named(input, e))?;
     }
     print_report(&report);
+    if let Some(up) = opts.up {
+        println!("up axis       {up} (recorded: version 1.1)");
+    }
     libsdv::io::write_atomic(output, |w| w.write_all(&bytes))?;
     println!("wrote         {}", output.display());
     Ok(())
