@@ -225,6 +225,7 @@ fn reference_decoder_agrees_on_a_fresh_mesh_file() {
     let mesh = libsdv::mesh::read(&root().join("tests/data/eight_cgal.off")).unwrap();
     let opts = EncodeOptions {
         sizing: Sizing::Resolution(22),
+        up: Some(libsdv::format::UpAxis::NegY),
         ..EncodeOptions::default()
     };
     let (bytes, _) = encode_mesh(&mesh, &opts).unwrap();
@@ -242,6 +243,12 @@ fn reference_decoder_agrees_on_a_fresh_mesh_file() {
         String::from_utf8_lossy(&out.stderr)
     );
     let text = String::from_utf8_lossy(&out.stdout);
+    // The reference reads the version and up axis the encoder wrote (-Y: HEAD byte 61 = 5).
+    let info: Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    assert_eq!(
+        (info["version"].as_str(), info["up"].as_u64()),
+        (Some("1.1"), Some(5))
+    );
     let got: Vec<&str> = text
         .lines()
         .skip(1)
