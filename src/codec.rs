@@ -6,6 +6,7 @@
 use crate::coder::{self, CoderOptions, Entropy, PassKind};
 use crate::distance::{mesh_distance_with, DistanceStats, SignOptions, Signing};
 use crate::format::{self, header, Header, PassEntry, SdvFile, SubbandEntry, UpAxis};
+use crate::progress::{Progress, Stage};
 use crate::threshold::{threshold, ThresholdMode, ThresholdStats};
 use crate::volume::Sizing;
 use crate::wavelet::{estimate, lifting, quantize, Layout};
@@ -124,14 +125,52 @@ pub fn mesh_volume(
 
 /// Encodes a mesh: distance transform on a grid around it, then [`encode_volume`].
 pub fn encode_mesh(mesh: &Mesh, opts: &EncodeOptions) -> Result<(Vec<u8>, EncodeReport)> {
-    let (vol, stats, opts) = mesh_volume(mesh, opts)?;
-    let (bytes, mut report) = encode_volume(&vol, &opts)?;
+    encode_mesh_with(mesh, opts, Progress::NONE)
+}
+
+/// The share of a mesh encode's progress that the distance transform takes (about its share of
+/// the time at resolutions 128 to 256).
+const DISTANCE_SHARE: f64 = 0.6;
+
+/// [`encode_mesh`] reporting to `progress`, which can cancel it ([`Error::Cancelled`]) between
+/// stages.
+pub fn encode_mesh_with(
+    mesh: &Mesh,
+    opts: &EncodeOptions,
+    progress: Progress<'_>,
+) -> Result<(Vec<u8>, EncodeReport)> {
+    let (vol, stats, opts) = mesh_volume_with(mesh, opts, progress.part(0.0, DISTANCE_SHARE))?;
+    let (bytes, mut report) = encode_volume_with(&vol, &opts, progress.part(DISTANCE_SHARE, 1.0))?;
     report.distance = Some(stats);
     Ok((bytes, report))
 }
 
+/// [`mesh_volume`] reporting its start and end to `progress`.
+fn mesh_volume_with(
+    mesh: &Mesh,
+    opts: &EncodeOptions,
+    progress: Progress<'_>,
+) -> Result<(Volume<f32>, DistanceStats, EncodeOptions)> {
+    progress.report(Stage::Distance, 0.0)?;
+    let out = mesh_volume(mesh, opts)?;
+    progress.report(Stage::Distance, 1.0)?;
+    Ok(out)
+}
+
 /// Encodes a signed-distance volume (negative inside): quantise, lift, threshold, code, wrap.
 pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>, EncodeReport)> {
+    encode_volume_with(vol, opts, Progress::NONE)
+}
+
+/// The share of a volume encode's progress that the transform takes; coding takes the rest.
+const TRANSFORM_SHARE: f64 = 0.3;
+
+/// [`encode_volume`] reporting to `progress` (transform, then coding), which can cancel it.
+pub fn encode_volume_with(
+    vol: &Volume<f32>,
+    opts: &EncodeOptions,
+    progress: Progress<'_>,
+) -> Result<(Vec<u8>, EncodeReport)> {
     let grid = vol.grid;
     if vol.data.len() != grid.checked_len()? {
         return Err(Error::invalid(
@@ -156,9 +195,11 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
     }
     let layout = Layout::new(grid.dims, steps)?;
 
+    progress.report(Stage::Transform, 0.0)?;
     let t0 = Instant::now();
     let (coeffs, tstats) = transform(vol, &layout, q, opts.threshold);
     let time_transform = t0.elapsed();
+    progress.report(Stage::Coding, TRANSFORM_SHARE)?;
 
     let t1 = Instant::now();
     let weights = opts.weighting.shifts(&layout);
@@ -214,6 +255,7 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
     }
     file.validate()?;
     let bytes = format::write(&file);
+    progress.report(Stage::Coding, 1.0)?;
     let report = EncodeReport {
         grid,
         distance: None,
@@ -450,6 +492,27 @@ impl Decoder {
         level: usize,
         rec: Reconstruction,
     ) -> Result<Decoded> {
+        self.decode_reporting(budget, level, rec, Progress::NONE)
+    }
+
+    /// [`Decoder::decode`] reporting to `progress` (the coefficients, then the inverse
+    /// transform), which can cancel it ([`Error::Cancelled`]) between the two.
+    pub fn decode_with_progress(
+        &self,
+        budget: Budget,
+        level: usize,
+        progress: Progress<'_>,
+    ) -> Result<Decoded> {
+        self.decode_reporting(budget, level, Reconstruction::Estimated, progress)
+    }
+
+    fn decode_reporting(
+        &self,
+        budget: Budget,
+        level: usize,
+        rec: Reconstruction,
+        progress: Progress<'_>,
+    ) -> Result<Decoded> {
         if level > self.levels() {
             return Err(Error::invalid(format!(
                 "level {level} asked for, but this file has levels 0 to {}",
@@ -457,7 +520,10 @@ impl Decoder {
             )));
         }
         let h = &self.read.file.header;
+        progress.report(Stage::Decoding, 0.0)?;
         let d = self.decode_coefficients(budget)?;
+        // The coefficients take about two thirds of a decode's time, the inverse the rest.
+        progress.report(Stage::Decoding, 0.65)?;
         let bound = self.estimate_bounds(&d, rec);
         let (coarse, extent) =
             lifting::inverse_into_estimated(d.coeffs, &self.layout, level, &bound);
@@ -467,6 +533,7 @@ impl Decoder {
             h: full.h * (1u64 << level) as f64,
             dims: extent,
         };
+        progress.report(Stage::Decoding, 1.0)?;
         Ok(Decoded {
             volume: Volume {
                 grid,
@@ -540,8 +607,28 @@ pub fn encode_mesh_to_psnr(
     target_psnr: f64,
     samples: usize,
 ) -> Result<(Vec<u8>, EncodeReport, f64)> {
-    let (vol, stats, opts) = mesh_volume(mesh, opts)?;
-    let (bytes, mut report, psnr) = encode_volume_to_psnr(&vol, mesh, &opts, target_psnr, samples)?;
+    encode_mesh_to_psnr_with(mesh, opts, target_psnr, samples, Progress::NONE)
+}
+
+/// [`encode_mesh_to_psnr`] reporting to `progress`, which can cancel it between steps.
+pub fn encode_mesh_to_psnr_with(
+    mesh: &Mesh,
+    opts: &EncodeOptions,
+    target_psnr: f64,
+    samples: usize,
+    progress: Progress<'_>,
+) -> Result<(Vec<u8>, EncodeReport, f64)> {
+    // The search decodes and measures a dozen prefixes: the distance is a smaller share.
+    let d = DISTANCE_SHARE / 2.0;
+    let (vol, stats, opts) = mesh_volume_with(mesh, opts, progress.part(0.0, d))?;
+    let (bytes, mut report, psnr) = encode_volume_to_psnr_with(
+        &vol,
+        mesh,
+        &opts,
+        target_psnr,
+        samples,
+        progress.part(d, 1.0),
+    )?;
     report.distance = Some(stats);
     Ok((bytes, report, psnr))
 }
@@ -561,6 +648,19 @@ pub fn encode_volume_to_psnr(
     target_psnr: f64,
     samples: usize,
 ) -> Result<(Vec<u8>, EncodeReport, f64)> {
+    encode_volume_to_psnr_with(vol, reference, opts, target_psnr, samples, Progress::NONE)
+}
+
+/// [`encode_volume_to_psnr`] reporting to `progress` (the full encode, each measured prefix,
+/// the final cut), which can cancel it between steps.
+pub fn encode_volume_to_psnr_with(
+    vol: &Volume<f32>,
+    reference: &Mesh,
+    opts: &EncodeOptions,
+    target_psnr: f64,
+    samples: usize,
+    progress: Progress<'_>,
+) -> Result<(Vec<u8>, EncodeReport, f64)> {
     use crate::metric::{compare, CompareOptions};
     if !target_psnr.is_finite() {
         return Err(Error::invalid(format!(
@@ -571,13 +671,19 @@ pub fn encode_volume_to_psnr(
         max_bytes: None,
         ..opts.clone()
     };
-    let (full, report) = encode_volume(vol, &full_opts)?;
+    let (full, report) = encode_volume_with(vol, &full_opts, progress.part(0.0, 0.3))?;
     let dec = Decoder::open(&full)?;
     let metric = CompareOptions {
         samples,
         ..CompareOptions::default()
     };
+    // Each measurement is a step of the search: about log2(passes) + 8 of them.
+    let search = progress.part(0.3, 0.95);
+    let steps = (usize::BITS - dec.passes().len().leading_zeros()) as f64 + 8.0;
+    let done = std::cell::Cell::new(0.0);
     let psnr_at = |n: usize| -> Result<f64> {
+        search.report(Stage::Coding, done.get() / steps)?;
+        done.set(done.get() + 1.0);
         let d = dec.decode(Budget::Bytes(n), 0)?;
         let m = crate::surface::extract_mesh(&d.volume);
         if m.triangles.is_empty() {
@@ -600,6 +706,7 @@ pub fn encode_volume_to_psnr(
     }
     if lo == ends.len() {
         let p = psnr_at(full.len())?;
+        progress.report(Stage::Coding, 1.0)?;
         return Ok((full, report, p));
     }
     // Bisect bytes inside that pass.
@@ -618,7 +725,7 @@ pub fn encode_volume_to_psnr(
         max_bytes: Some(b + 4),
         ..opts.clone()
     };
-    let (bytes, report) = encode_volume(vol, &cut_opts)?;
+    let (bytes, report) = encode_volume_with(vol, &cut_opts, progress.part(0.95, 1.0))?;
     let reached = {
         let d = Decoder::open(&bytes)?.decode(Budget::All, 0)?;
         let m = crate::surface::extract_mesh(&d.volume);

@@ -21,6 +21,10 @@ pub enum Error {
     /// A request that would exceed a limit (memory, dimensions) before anything is allocated.
     #[error("too large: {0}")]
     TooLarge(String),
+    /// A long call stopped because its progress callback asked it to
+    /// ([`crate::progress`]); it returns nothing.
+    #[error("cancelled by the progress callback")]
+    Cancelled,
 }
 
 impl Error {

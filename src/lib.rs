@@ -10,6 +10,7 @@ pub mod codec;
 pub mod coder;
 pub mod distance;
 pub mod error;
+#[cfg(feature = "export")]
 pub mod export;
 pub mod field;
 pub mod format;
@@ -17,6 +18,7 @@ pub mod geometry;
 pub mod io;
 pub mod mesh;
 pub mod metric;
+pub mod progress;
 pub mod surface;
 pub mod threshold;
 pub mod volume;

@@ -31,6 +31,7 @@ fn class(e: &Error) -> &'static str {
         Error::NotSupported(_) => "NotSupported",
         Error::TooLarge(_) => "TooLarge",
         Error::Io { .. } => "Io",
+        Error::Cancelled => "Cancelled",
     }
 }
 

@@ -1,36 +1,62 @@
-//! The C ABI of libsdv (issue 7): `libsdv.so`, `libsdv.a` and `sdv.h` (generated from this file
-//! by cbindgen; `tests/header.rs` fails when the committed header drifts).
+//! The C ABI of libsdv (issues 7 and 22): `libsdv.so`, `libsdv.a` and `sdv.h` (generated from
+//! this file by cbindgen; `tests/header.rs` fails when the committed header drifts).
 //!
 //! Every entry point catches panics, checks its pointers and sizes, and reports failure as an
 //! [`sdv_status`] with a per-thread message ([`sdv_last_error`]); nothing aborts the host.
+//! Structs that grew in a later ABI minor are read and written only as far as the caller's
+//! minor knows them (the `abi_version` every constructor takes).
 #![allow(non_camel_case_types, clippy::missing_safety_doc)]
+// The negative statuses are written as casts so that cbindgen writes
+// `#define SDV_ERR_NULL (sdv_status)-1`, which parses as one operand in any expression.
+#![allow(clippy::unnecessary_cast)]
 
-use libsdv::codec::{self, Budget, Decoder, EncodeOptions};
+mod threads;
+
+use libsdv::codec::{self, Budget, Decoder, EncodeOptions, Limits, DECODE_BYTES_PER_SAMPLE};
 use libsdv::coder::Entropy;
 use libsdv::distance::Signing;
+use libsdv::format::header::UpAxis;
+use libsdv::progress::{Progress, Reporter, Stage};
 use libsdv::volume::Sizing;
 use libsdv::{Error, Grid, Mesh, Volume};
 use std::cell::Cell;
-use std::ffi::{c_char, CStr};
+use std::ffi::{c_char, c_void, CStr};
+use std::mem::offset_of;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU32, Ordering};
 
 /// The ABI version of this header: `(major << 8) | minor`. Pass it to every constructor; the
-/// library refuses a caller whose major differs from its own or whose minor is newer.
-pub const SDV_ABI_VERSION: u32 = 0x0100;
+/// library refuses a caller whose major differs from its own or whose minor is newer, and
+/// serves an older minor exactly as that minor's header describes (see the policy above).
+pub const SDV_ABI_VERSION: u32 = 0x0101;
 
-/// `sdv_encode_options.sign` (the default): angle-weighted pseudonormals (exact for closed
-/// manifolds; the surface passes through every face of an open mesh too).
+/// The library release this header comes with (`sdv_version()` gives the one linked). Releases
+/// and ABI versions are numbered apart: see the stability policy at the top.
+pub const SDV_VERSION_MAJOR: u32 = 0;
+/// See `SDV_VERSION_MAJOR`.
+pub const SDV_VERSION_MINOR: u32 = 1;
+/// See `SDV_VERSION_MAJOR`.
+pub const SDV_VERSION_PATCH: u32 = 0;
+
+/// The most threads `sdv_set_threads` accepts; the count a call uses is also capped at the
+/// machine's cores.
+pub const SDV_MAX_THREADS: u32 = 256;
+
+/// `sdv_encode_options.sign` (the default): repair the mesh, then pseudonormals where they
+/// are exact (a clean closed mesh) and generalised winding numbers otherwise (open,
+/// non-manifold or overlapping meshes: the solid they bound, so faces inside it or loose
+/// sheets are left out). What the command line's `--sign auto` does.
+pub const SDV_SIGN_AUTO: u32 = 2;
+/// `sdv_encode_options.sign`: angle-weighted pseudonormals (exact for closed manifolds; the
+/// surface passes through every face of an open mesh too).
 pub const SDV_SIGN_PSEUDONORMAL: u32 = 0;
 /// `sdv_encode_options.sign`: the paper's sign rules.
 pub const SDV_SIGN_PAPER: u32 = 1;
-/// `sdv_encode_options.sign`: repair the mesh, then pseudonormals where they are exact and
-/// generalised winding numbers otherwise (open, non-manifold or overlapping meshes: the solid
-/// they bound, so faces inside it or loose sheets are left out).
-pub const SDV_SIGN_AUTO: u32 = 2;
 /// `sdv_encode_options.sign`: repair, then generalised winding numbers.
 pub const SDV_SIGN_WINDING: u32 = 3;
+/// `sdv_encode_options.sign` (ABI 1.1): unsigned distances, for a sheet with no inside (a
+/// plane, a cloth): the decoded surface is a thin closed shell around it.
+pub const SDV_SIGN_UNSIGNED: u32 = 4;
 /// `sdv_encode_options.entropy`: adaptive binary arithmetic coding (the default).
 pub const SDV_ENTROPY_ARITHMETIC: u32 = 0;
 /// `sdv_encode_options.entropy`: raw decision bits, deflated (for comparison).
@@ -42,37 +68,74 @@ pub const SDV_BUDGET_BYTES: u32 = 1;
 /// Decode budget: the first `amount` coding passes.
 pub const SDV_BUDGET_PASSES: u32 = 2;
 
-/// What a call did. `SDV_OK` and `SDV_NEED_MORE` are not failures; every negative status is,
-/// and then `sdv_last_error()` says what went wrong and where.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum sdv_status {
-    /// Success.
-    SDV_OK = 0,
-    /// Not a failure: the decoder has not yet received the whole header (signature, HEAD, BAND,
-    /// PASS); append more bytes. `sdv_last_error()` says how many are needed at least.
-    SDV_NEED_MORE = 1,
-    /// A required pointer argument was NULL.
-    SDV_ERR_NULL = -1,
-    /// Malformed input: a corrupt file, an index out of range, a bad option.
-    SDV_ERR_INVALID = -2,
-    /// Well-formed input that this version does not support.
-    SDV_ERR_NOT_SUPPORTED = -3,
-    /// A size or count beyond a limit (refused before allocating).
-    SDV_ERR_TOO_LARGE = -4,
-    /// The caller's `SDV_ABI_VERSION` is not compatible with this library.
-    SDV_ERR_ABI = -5,
-    /// Memory could not be allocated.
-    SDV_ERR_NO_MEMORY = -6,
-    /// A file could not be read or written.
-    SDV_ERR_IO = -7,
-    /// `sdv_decoder_open` was given a prefix that ends before the payload starts.
-    SDV_ERR_TRUNCATED = -8,
-    /// A bug in libsdv (a caught panic); the handles passed in are still valid.
-    SDV_ERR_INTERNAL = -9,
-}
+/// `up_axis` (ABI 1.1): the file records no up direction.
+pub const SDV_UP_UNKNOWN: u32 = 0;
+/// `up_axis`: +X is up.
+pub const SDV_UP_POS_X: u32 = 1;
+/// `up_axis`: +Y is up (glTF's convention).
+pub const SDV_UP_POS_Y: u32 = 2;
+/// `up_axis`: +Z is up (Blender's convention).
+pub const SDV_UP_POS_Z: u32 = 3;
+/// `up_axis`: -X is up.
+pub const SDV_UP_NEG_X: u32 = 4;
+/// `up_axis`: -Y is up.
+pub const SDV_UP_NEG_Y: u32 = 5;
+/// `up_axis`: -Z is up.
+pub const SDV_UP_NEG_Z: u32 = 6;
 
-use sdv_status::*;
+/// Progress stage (ABI 1.1): the signed-distance transform of a mesh.
+pub const SDV_STAGE_DISTANCE: u32 = 1;
+/// Progress stage: quantisation, wavelet transform and thresholding.
+pub const SDV_STAGE_TRANSFORM: u32 = 2;
+/// Progress stage: coding, and fitting the file to `max_bytes` or a quality target.
+pub const SDV_STAGE_CODING: u32 = 3;
+/// Progress stage: decoding coefficients and the inverse wavelet transform.
+pub const SDV_STAGE_DECODING: u32 = 4;
+/// Progress stage: extracting the surface (marching cubes).
+pub const SDV_STAGE_SURFACE: u32 = 5;
+
+/// What a call did: `SDV_OK` (0) and `SDV_NEED_MORE` (1) are not failures; every negative
+/// status is, and then `sdv_last_error()` says what went wrong and where. Later ABI minors
+/// may add negative statuses: treat an unknown one as a failure.
+pub type sdv_status = i32;
+
+/// Success.
+pub const SDV_OK: sdv_status = 0;
+/// Not a failure: the decoder has not yet received the whole header (signature, HEAD, BAND,
+/// PASS, DATA's length and tag); append more bytes. `sdv_last_error()` and
+/// `sdv_info.header_bytes` say how long the header is at least (exactly, once the length
+/// and tag of the last chunk before DATA are in).
+pub const SDV_NEED_MORE: sdv_status = 1;
+/// A required pointer argument was NULL.
+pub const SDV_ERR_NULL: sdv_status = -1 as sdv_status;
+/// Malformed input: a corrupt file, an index out of range, a non-finite value, a bad option.
+pub const SDV_ERR_INVALID: sdv_status = -2 as sdv_status;
+/// Well-formed input that this version does not support.
+pub const SDV_ERR_NOT_SUPPORTED: sdv_status = -3 as sdv_status;
+/// A size or count beyond a limit (refused before allocating).
+pub const SDV_ERR_TOO_LARGE: sdv_status = -4 as sdv_status;
+/// The caller's `SDV_ABI_VERSION` is not compatible with this library.
+pub const SDV_ERR_ABI: sdv_status = -5 as sdv_status;
+/// Memory could not be allocated.
+pub const SDV_ERR_NO_MEMORY: sdv_status = -6 as sdv_status;
+/// A file could not be read or written.
+pub const SDV_ERR_IO: sdv_status = -7 as sdv_status;
+/// `sdv_decoder_open` was given a prefix that ends before the payload starts.
+pub const SDV_ERR_TRUNCATED: sdv_status = -8 as sdv_status;
+/// A bug in libsdv (a caught panic); the handles passed in are still valid.
+pub const SDV_ERR_INTERNAL: sdv_status = -9 as sdv_status;
+/// (ABI 1.1) The call stopped because its progress callback asked it to; it returned nothing
+/// (every out-parameter handle is NULL) and the handles passed in are unchanged.
+pub const SDV_ERR_CANCELLED: sdv_status = -10 as sdv_status;
+
+/// A progress callback (ABI 1.1): `fraction` in [0, 1] of the whole call is done, now in
+/// `stage` (an `SDV_STAGE_` value). Return 0 to go on, anything else to cancel: the call then
+/// returns `SDV_ERR_CANCELLED` at its next step and does not call again. Calls come from any
+/// thread (a worker of the call or the calling thread), never two at once, with fractions
+/// that never decrease, and never after the call has returned. The callback must not call
+/// back into libsdv with the same handle, nor unwind (no C++ exception, no longjmp).
+pub type sdv_progress_fn =
+    Option<unsafe extern "C" fn(user: *mut c_void, stage: u32, fraction: f64) -> i32>;
 
 /// A triangle mesh owned by the library: `float[3]` positions and `uint32_t[3]` triangles.
 pub struct sdv_mesh {
@@ -84,7 +147,8 @@ pub struct sdv_buffer {
     bytes: Vec<u8>,
 }
 
-/// A signed-distance volume owned by the library (negative inside).
+/// A signed-distance volume owned by the library: distances in the units of the encoded mesh,
+/// negative inside (see "Volumes" at the top).
 pub struct sdv_volume {
     vol: Volume<f32>,
 }
@@ -95,6 +159,12 @@ pub struct sdv_decoder {
     /// Opened once the header is complete; reopened when bytes arrived since.
     open: Option<Decoder>,
     opened_at: usize,
+    /// The ABI minor of the caller that created it (which fields of `sdv_info` it knows).
+    minor: u32,
+    limits: Limits,
+    /// Set by `sdv_decoder_set_memory_limit`; 0 for the default.
+    memory_limit: u64,
+    progress: Option<Callback>,
 }
 
 /// A regular grid: sample `(i, j, k)` sits at `origin + cell * (i, j, k)`.
@@ -103,14 +173,17 @@ pub struct sdv_decoder {
 pub struct sdv_grid {
     /// Samples along x, y and z.
     pub dims: [usize; 3],
+    /// Position of sample (0, 0, 0), in the units of the encoded mesh.
     pub origin: [f64; 3],
     /// Cell width (the same along every axis).
     pub cell: f64,
 }
 
-/// Encoder settings. Fill with `sdv_encode_options_init`, then change what you need.
+/// Encoder settings. Fill with `sdv_encode_options_init`, then change what you need. The
+/// fields after `quant` are ABI 1.1: a caller built against 1.0 has a shorter struct, and the
+/// library neither reads nor writes them for it (they take their defaults).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug)]
 pub struct sdv_encode_options {
     /// Samples along the longest axis of the grid, a margin of 3 cells on every side included
     /// (at least 8); 0 to use `cell` instead. Default 128.
@@ -118,30 +191,51 @@ pub struct sdv_encode_options {
     /// Cell width in the mesh's units, used when `resolution` is 0. Default 0.
     pub cell: f64,
     /// Largest file size in bytes: the payload is cut to fit; 0 for no limit. Default 0. A
-    /// limit below the size of the file's headers (about 1 KB) is `SDV_ERR_INVALID`.
+    /// limit below the size of the file's headers (about 1 KB) is `SDV_ERR_INVALID`; with a
+    /// quality target it is `SDV_ERR_INVALID` too (one or the other).
     pub max_bytes: usize,
-    /// `SDV_SIGN_PSEUDONORMAL` (default), `SDV_SIGN_PAPER`, `SDV_SIGN_AUTO` or `SDV_SIGN_WINDING`.
+    /// `SDV_SIGN_AUTO` (default), `SDV_SIGN_PSEUDONORMAL`, `SDV_SIGN_PAPER`,
+    /// `SDV_SIGN_WINDING` or `SDV_SIGN_UNSIGNED`. Ignored by `sdv_encode_volume`.
     pub sign: u32,
     /// `SDV_ENTROPY_ARITHMETIC` (default) or `SDV_ENTROPY_RAW_DEFLATE`.
     pub entropy: u32,
     /// Quantisation step as a fraction of the cell width. Default 1/64.
     pub quant: f64,
+    /// (1.1) The up direction of the input's coordinates, recorded in the file (`SDV_UP_`
+    /// values; default `SDV_UP_UNKNOWN`, which records none). The samples are not rotated.
+    pub up_axis: u32,
+    /// (1.1) Cut the file at the shortest prefix whose surface reaches this PSNR in dB
+    /// (20·log10 of the bounding-box diagonal over the RMS surface error), as measured by the
+    /// encoder against the input (a mesh, or a volume's own zero isosurface); 0 for none.
+    /// What the command line's `--psnr` does. Costs about one decode and one surface
+    /// comparison per pass of the file.
+    pub target_psnr: f64,
+    /// (1.1) The same as a relative RMS surface error (`--error`; 0.001 is 60 dB); 0 for
+    /// none. At most one of `max_bytes`, `target_psnr` and `target_error` may be set.
+    pub target_error: f64,
+    /// (1.1) Called as the encode progresses, and can cancel it; NULL for none.
+    pub progress: sdv_progress_fn,
+    /// (1.1) Passed to `progress` as `user`.
+    pub progress_user: *mut c_void,
 }
 
-/// What a decoder knows about its file.
+/// What a decoder knows about its file. `up_axis` is ABI 1.1.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct sdv_info {
     /// The full-resolution grid (level 0).
     pub grid: sdv_grid,
     /// The coarsest level: levels 0 (full) to `levels` may be decoded; level `l` has cell
-    /// `grid.cell * 2^l`.
+    /// `grid.cell * 2^l` and the same origin as level 0 (its sample `(i, j, k)` is level 0's
+    /// sample `(2^l i, 2^l j, 2^l k)`).
     pub levels: u32,
     /// Coding passes in the file's index (a budget of this many passes decodes everything).
     pub passes: u32,
     /// Passes whose bytes are all present.
     pub passes_present: u32,
-    /// Bytes before the payload: the smallest byte budget.
+    /// Bytes before the payload: the smallest byte budget. Before the header is complete
+    /// (`SDV_NEED_MORE`), the least it can be: exact once the length and tag of the last chunk
+    /// before DATA have arrived (for files libsdv writes, the `meta` chunk's).
     pub header_bytes: usize,
     /// The size of the whole file, as its header declares it.
     pub file_bytes: usize,
@@ -149,13 +243,17 @@ pub struct sdv_info {
     pub bytes_present: usize,
     /// 1 when every byte of the file is present and its checksum verified, else 0.
     pub complete: i32,
+    /// (1.1) The up direction the file records (`SDV_UP_` values), `SDV_UP_UNKNOWN` if none.
+    pub up_axis: u32,
 }
 
 /// What one decode used.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct sdv_decode_stats {
-    /// File bytes that contributed, headers included.
+    /// The length of the shortest prefix of the file that gives this same decode (volume,
+    /// `passes_complete` and `complete`), headers included: at most the budget, and the whole
+    /// file (its final checksum included) when `complete` is 1.
     pub bytes_used: usize,
     /// Coding passes decoded to their end.
     pub passes_complete: u32,
@@ -190,11 +288,11 @@ impl From<Error> for Fail {
             Error::Invalid(_) => SDV_ERR_INVALID,
             Error::NotSupported(_) => SDV_ERR_NOT_SUPPORTED,
             Error::TooLarge(_) => SDV_ERR_TOO_LARGE,
+            Error::Cancelled => SDV_ERR_CANCELLED,
         };
         fail(status, e.to_string())
     }
 }
-
 /// Bytes of the per-thread message buffer, its terminating NUL included.
 const ERROR_CAP: usize = 1024;
 
@@ -253,34 +351,9 @@ fn guard_value<T>(name: &str, fallback: T, f: impl FnOnce() -> R<T>) -> T {
     run(name, f).unwrap_or(fallback)
 }
 
-/// Worker threads per call; 0 and 1 mean the calling thread alone.
-static THREADS: AtomicU32 = AtomicU32::new(1);
-
-/// Runs `f` on the calling thread alone (the default), or on a pool of `THREADS` worker threads
-/// that are joined before this returns, so no libsdv thread outlives a call. When no pool can
-/// be started it runs `f` on the calling thread without one.
-fn parallel<T: Send>(f: impl FnOnce() -> T + Send) -> T {
-    let threads = THREADS.load(Ordering::Relaxed).max(1) as usize;
-    let mut f = Some(f);
-    let slot = &mut f;
-    let pooled = if threads == 1 {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .use_current_thread()
-            .build()
-            .map(|pool| pool.install(|| slot.take().map(|f| f())))
-    } else {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build_scoped(
-                |t| t.run(),
-                |pool| pool.install(|| slot.take().map(|f| f())),
-            )
-    };
-    match pooled {
-        Ok(Some(v)) => v,
-        _ => (f.take().expect("the pool did not run the call"))(),
-    }
+/// Runs `f` on the worker threads `sdv_set_threads` asked for, all joined before this returns.
+fn parallel<T: Send>(f: impl FnOnce() -> T + Send) -> R<T> {
+    threads::parallel(f).map_err(|e| fail(SDV_ERR_NO_MEMORY, e))
 }
 
 fn null(what: &str) -> Fail {
@@ -387,8 +460,121 @@ fn grid_of(g: &Grid) -> sdv_grid {
     }
 }
 
+/// The ABI minor of a version `check_abi` accepted.
+fn minor_of(abi_version: u32) -> u32 {
+    abi_version & 0xff
+}
+
+/// Bytes of `sdv_encode_options` a caller of ABI minor `minor` knows.
+fn options_len(minor: u32) -> usize {
+    match minor {
+        0 => offset_of!(sdv_encode_options, up_axis),
+        _ => std::mem::size_of::<sdv_encode_options>(),
+    }
+}
+
+/// Bytes of `sdv_info` a caller of ABI minor `minor` knows.
+fn info_len(minor: u32) -> usize {
+    match minor {
+        0 => offset_of!(sdv_info, up_axis),
+        _ => std::mem::size_of::<sdv_info>(),
+    }
+}
+
+/// `*dst = value`, writing only its first `len` bytes (the fields the caller knows).
+unsafe fn write_prefix<T: Copy>(dst: *mut T, value: &T, len: usize) {
+    std::ptr::copy_nonoverlapping(
+        (value as *const T).cast::<u8>(),
+        dst.cast::<u8>(),
+        len.min(std::mem::size_of::<T>()),
+    );
+}
+
+/// `*src`'s first `len` bytes over `default` (the fields the caller knows).
+unsafe fn read_prefix<T: Copy>(src: *const T, default: T, len: usize) -> T {
+    let mut v = default;
+    std::ptr::copy_nonoverlapping(
+        src.cast::<u8>(),
+        (&mut v as *mut T).cast::<u8>(),
+        len.min(std::mem::size_of::<T>()),
+    );
+    v
+}
+
+fn stage_code(s: Stage) -> u32 {
+    match s {
+        Stage::Distance => SDV_STAGE_DISTANCE,
+        Stage::Transform => SDV_STAGE_TRANSFORM,
+        Stage::Coding => SDV_STAGE_CODING,
+        Stage::Decoding => SDV_STAGE_DECODING,
+        Stage::Surface => SDV_STAGE_SURFACE,
+    }
+}
+
+/// A C progress callback and its user pointer.
+#[derive(Clone, Copy)]
+struct Callback {
+    f: unsafe extern "C" fn(*mut c_void, u32, f64) -> i32,
+    user: *mut c_void,
+}
+
+// SAFETY: the caller promises the callback may be called from any thread with its `user`
+// (sdv.h); the reporter never calls it twice at once.
+unsafe impl Send for Callback {}
+unsafe impl Sync for Callback {}
+
+impl Callback {
+    fn new(f: sdv_progress_fn, user: *mut c_void) -> Option<Callback> {
+        f.map(|f| Callback { f, user })
+    }
+
+    /// Calls the callback: true to go on.
+    fn call(&self, stage: Stage, fraction: f64) -> bool {
+        // SAFETY: the caller's callback, called as sdv.h describes.
+        unsafe { (self.f)(self.user, stage_code(stage), fraction) == 0 }
+    }
+}
+
+/// Runs `f` with the progress of `cb` (or none), and maps the library's cancellation to
+/// `SDV_ERR_CANCELLED`.
+fn with_progress<T>(
+    cb: Option<Callback>,
+    f: impl FnOnce(Progress<'_>) -> libsdv::Result<T>,
+) -> R<T> {
+    match cb {
+        None => Ok(f(Progress::NONE)?),
+        Some(cb) => {
+            let reporter = Reporter::new(move |stage, fraction| cb.call(stage, fraction));
+            let out = f(reporter.progress());
+            if reporter.cancelled() {
+                return Err(fail(
+                    SDV_ERR_CANCELLED,
+                    "cancelled: the progress callback returned nonzero",
+                ));
+            }
+            Ok(out?)
+        }
+    }
+}
+
+fn up_code(up: Option<UpAxis>) -> u32 {
+    UpAxis::to_u8(up) as u32
+}
+
+fn up_axis(code: u32, what: &str) -> R<Option<UpAxis>> {
+    u8::try_from(code)
+        .ok()
+        .and_then(|c| UpAxis::from_u8(c).ok())
+        .ok_or_else(|| {
+            fail(
+                SDV_ERR_INVALID,
+                format!("{what} {code} is not an SDV_UP_ value (0 to 6)"),
+            )
+        })
+}
+
 // ---------------------------------------------------------------------------------------------
-// Versions and errors.
+// Versions, errors and threads.
 
 const fn parse_u32(s: &str) -> u32 {
     let b = s.as_bytes();
@@ -404,6 +590,11 @@ const fn parse_u32(s: &str) -> u32 {
 const VERSION: u32 = (parse_u32(env!("CARGO_PKG_VERSION_MAJOR")) << 16)
     | (parse_u32(env!("CARGO_PKG_VERSION_MINOR")) << 8)
     | parse_u32(env!("CARGO_PKG_VERSION_PATCH"));
+
+const _: () = assert!(
+    VERSION == (SDV_VERSION_MAJOR << 16) | (SDV_VERSION_MINOR << 8) | SDV_VERSION_PATCH,
+    "SDV_VERSION_* must match the crate's version in ffi/Cargo.toml"
+);
 
 /// The library's version as `(major << 16) | (minor << 8) | patch`.
 #[no_mangle]
@@ -438,31 +629,56 @@ pub extern "C" fn sdv_last_error() -> *const c_char {
 
 /// A short static name for `status`, such as "SDV_ERR_INVALID"; never NULL.
 #[no_mangle]
-pub extern "C" fn sdv_status_name(status: i32) -> *const c_char {
+pub extern "C" fn sdv_status_name(status: sdv_status) -> *const c_char {
     let s: &CStr = match status {
-        0 => c"SDV_OK",
-        1 => c"SDV_NEED_MORE",
-        -1 => c"SDV_ERR_NULL",
-        -2 => c"SDV_ERR_INVALID",
-        -3 => c"SDV_ERR_NOT_SUPPORTED",
-        -4 => c"SDV_ERR_TOO_LARGE",
-        -5 => c"SDV_ERR_ABI",
-        -6 => c"SDV_ERR_NO_MEMORY",
-        -7 => c"SDV_ERR_IO",
-        -8 => c"SDV_ERR_TRUNCATED",
-        -9 => c"SDV_ERR_INTERNAL",
+        SDV_OK => c"SDV_OK",
+        SDV_NEED_MORE => c"SDV_NEED_MORE",
+        SDV_ERR_NULL => c"SDV_ERR_NULL",
+        SDV_ERR_INVALID => c"SDV_ERR_INVALID",
+        SDV_ERR_NOT_SUPPORTED => c"SDV_ERR_NOT_SUPPORTED",
+        SDV_ERR_TOO_LARGE => c"SDV_ERR_TOO_LARGE",
+        SDV_ERR_ABI => c"SDV_ERR_ABI",
+        SDV_ERR_NO_MEMORY => c"SDV_ERR_NO_MEMORY",
+        SDV_ERR_IO => c"SDV_ERR_IO",
+        SDV_ERR_TRUNCATED => c"SDV_ERR_TRUNCATED",
+        SDV_ERR_INTERNAL => c"SDV_ERR_INTERNAL",
+        SDV_ERR_CANCELLED => c"SDV_ERR_CANCELLED",
         _ => c"(unknown status)",
     };
     s.as_ptr()
 }
 
-/// Sets how many threads each encode, decode and surface extraction uses, for every thread of
-/// the process: 0 or 1 (the default) runs on the calling thread alone; `n` > 1 starts `n`
-/// worker threads for each such call and joins them before it returns. (With `n` > 1 valgrind
-/// may count the worker threads' bookkeeping as "possibly lost"; it is freed lazily.)
+/// Sets how many threads each later encode, decode, mesh read and surface extraction uses,
+/// for every thread of the process: 0 or 1 (the default) one worker, `n` up to
+/// `SDV_MAX_THREADS` that many, but never more than the machine's cores
+/// (`sdv_get_threads()` says what was set). Each call starts its workers and joins them
+/// before it returns, so no libsdv thread outlives a call. May be called at any time from any
+/// thread: calls already running keep the count they started with. `n` above
+/// `SDV_MAX_THREADS` is `SDV_ERR_INVALID` and changes nothing. (ABI 1.0 declared this
+/// function `void`; its callers may ignore the status.)
 #[no_mangle]
-pub extern "C" fn sdv_set_threads(n: u32) {
-    THREADS.store(n, Ordering::Relaxed);
+pub extern "C" fn sdv_set_threads(n: u32) -> sdv_status {
+    guard("sdv_set_threads", || {
+        if n > SDV_MAX_THREADS {
+            return Err(fail(
+                SDV_ERR_INVALID,
+                format!(
+                    "{n} threads asked for; at most SDV_MAX_THREADS ({SDV_MAX_THREADS}) are \
+                     allowed, and this machine has {} cores",
+                    threads::cores()
+                ),
+            ));
+        }
+        threads::set(n);
+        Ok(SDV_OK)
+    })
+}
+
+/// (ABI 1.1) The worker threads each call uses now: what `sdv_set_threads` asked for, capped
+/// at the machine's cores; 1 by default.
+#[no_mangle]
+pub extern "C" fn sdv_get_threads() -> u32 {
+    threads::get()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -480,7 +696,51 @@ pub unsafe extern "C" fn sdv_mesh_read_file(
         let out = out_param(out, "out")?;
         check_abi(abi_version)?;
         let path = path_arg(path, "path")?;
-        let mesh = libsdv::mesh::read(&path)?;
+        let mesh = parallel(|| libsdv::mesh::read(&path))??;
+        *out = boxed(sdv_mesh { mesh });
+        Ok(SDV_OK)
+    })
+}
+
+/// (ABI 1.1) Reads a mesh from the `size` bytes at `data`, in `format`: "obj", "ply", "off",
+/// "stl", "glb" or "gltf" (a `.gltf` whose buffers are embedded as data URIs), each also with
+/// ".gz" appended for gzipped bytes (case-insensitive). The bytes are only read during the
+/// call. On success `*out` is a new mesh to free with `sdv_mesh_free`; on failure NULL. An
+/// unknown format is `SDV_ERR_NOT_SUPPORTED`, malformed bytes `SDV_ERR_INVALID` with the
+/// line or offset.
+#[no_mangle]
+pub unsafe extern "C" fn sdv_mesh_read_memory(
+    abi_version: u32,
+    data: *const u8,
+    size: usize,
+    format: *const c_char,
+    out: *mut *mut sdv_mesh,
+) -> sdv_status {
+    guard("sdv_mesh_read_memory", || {
+        let out = out_param(out, "out")?;
+        check_abi(abi_version)?;
+        if format.is_null() {
+            return Err(null("format"));
+        }
+        let format = CStr::from_ptr(format).to_bytes();
+        let ok = !format.is_empty()
+            && format.len() <= 16
+            && format
+                .iter()
+                .all(|c| c.is_ascii_alphanumeric() || *c == b'.');
+        if !ok {
+            return Err(fail(
+                SDV_ERR_NOT_SUPPORTED,
+                format!(
+                    "format \"{}\" is not a mesh format (obj, ply, off, stl, glb or gltf, \
+                     optionally with .gz)",
+                    String::from_utf8_lossy(&format[..format.len().min(32)])
+                ),
+            ));
+        }
+        let name = format!("(memory).{}", String::from_utf8_lossy(format));
+        let bytes = slice(data, size, "data")?;
+        let mesh = parallel(|| libsdv::mesh::read_bytes(&name, bytes))??;
         *out = boxed(sdv_mesh { mesh });
         Ok(SDV_OK)
     })
@@ -496,11 +756,10 @@ pub unsafe extern "C" fn sdv_mesh_write_file(
     guard("sdv_mesh_write_file", || {
         let mesh = handle(mesh, "mesh")?;
         let path = path_arg(path, "path")?;
-        libsdv::mesh::write(&path, &mesh.mesh)?;
+        parallel(|| libsdv::mesh::write(&path, &mesh.mesh))??;
         Ok(SDV_OK)
     })
 }
-
 /// Number of vertices; 0 when `mesh` is NULL.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_mesh_vertex_count(mesh: *const sdv_mesh) -> usize {
@@ -556,17 +815,18 @@ pub unsafe extern "C" fn sdv_mesh_free(mesh: *mut sdv_mesh) {
 // ---------------------------------------------------------------------------------------------
 // Encoding.
 
-/// Fills `opts` with the defaults (resolution 128, no size limit, pseudonormal signs,
-/// arithmetic coding, quantisation 1/64 of a cell).
+/// Fills `opts` with the defaults (resolution 128, no size limit, `SDV_SIGN_AUTO`, arithmetic
+/// coding, quantisation 1/64 of a cell, no up axis, no quality target, no progress callback),
+/// as far as the caller's ABI minor knows the struct.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_encode_options_init(
     abi_version: u32,
     opts: *mut sdv_encode_options,
 ) -> sdv_status {
     guard("sdv_encode_options_init", || {
-        let opts = handle_mut(opts, "opts")?;
+        handle_mut(opts, "opts")?;
         check_abi(abi_version)?;
-        *opts = default_options();
+        write_prefix(opts, &default_options(), options_len(minor_of(abi_version)));
         Ok(SDV_OK)
     })
 }
@@ -577,13 +837,26 @@ fn default_options() -> sdv_encode_options {
         resolution: 128,
         cell: 0.0,
         max_bytes: 0,
-        sign: SDV_SIGN_PSEUDONORMAL,
+        sign: SDV_SIGN_AUTO,
         entropy: SDV_ENTROPY_ARITHMETIC,
         quant: 1.0 / 64.0,
+        up_axis: SDV_UP_UNKNOWN,
+        target_psnr: 0.0,
+        target_error: 0.0,
+        progress: None,
+        progress_user: std::ptr::null_mut(),
     }
 }
 
-fn encode_options(o: &sdv_encode_options) -> R<EncodeOptions> {
+/// What the C options ask of an encode.
+struct Encode {
+    opts: EncodeOptions,
+    /// The PSNR to reach, from `target_psnr` or `target_error`.
+    target: Option<f64>,
+    progress: Option<Callback>,
+}
+
+fn encode_options(o: &sdv_encode_options) -> R<Encode> {
     let bad = |m: String| fail(SDV_ERR_INVALID, m);
     let sizing = if o.resolution > 0 {
         Sizing::Resolution(o.resolution as usize)
@@ -600,6 +873,7 @@ fn encode_options(o: &sdv_encode_options) -> R<EncodeOptions> {
         SDV_SIGN_PAPER => Signing::Paper,
         SDV_SIGN_AUTO => Signing::Auto,
         SDV_SIGN_WINDING => Signing::Winding,
+        SDV_SIGN_UNSIGNED => Signing::Unsigned,
         s => return Err(bad(format!("opts: sign {s} is not an SDV_SIGN_ value"))),
     };
     let entropy = match o.entropy {
@@ -611,29 +885,71 @@ fn encode_options(o: &sdv_encode_options) -> R<EncodeOptions> {
             )))
         }
     };
-    Ok(EncodeOptions {
-        sizing,
-        sign,
-        quant: o.quant,
-        entropy,
-        max_bytes: (o.max_bytes > 0).then_some(o.max_bytes),
-        ..EncodeOptions::default()
+    let up = up_axis(o.up_axis, "opts: up_axis")?;
+    let target = match (o.target_psnr, o.target_error) {
+        (p, e) if p != 0.0 && e != 0.0 => {
+            return Err(bad(format!(
+                "opts: target_psnr {p} and target_error {e} are both set; set one"
+            )))
+        }
+        (p, _) if p != 0.0 => {
+            if !(p.is_finite() && p > 0.0) {
+                return Err(bad(format!(
+                    "opts: target_psnr {p} is not a positive number of dB"
+                )));
+            }
+            Some(p)
+        }
+        (_, e) if e != 0.0 => {
+            if !(e.is_finite() && e > 0.0 && e < 1.0) {
+                return Err(bad(format!(
+                    "opts: target_error {e} is not a relative error between 0 and 1"
+                )));
+            }
+            Some(20.0 * (1.0 / e).log10())
+        }
+        _ => None,
+    };
+    if target.is_some() && o.max_bytes > 0 {
+        return Err(bad(format!(
+            "opts: max_bytes {} and a quality target are both set; set one",
+            o.max_bytes
+        )));
+    }
+    Ok(Encode {
+        opts: EncodeOptions {
+            sizing,
+            sign,
+            quant: o.quant,
+            entropy,
+            max_bytes: (o.max_bytes > 0).then_some(o.max_bytes),
+            up,
+            ..EncodeOptions::default()
+        },
+        target,
+        progress: Callback::new(o.progress, o.progress_user),
     })
 }
 
-unsafe fn options_arg(opts: *const sdv_encode_options) -> R<EncodeOptions> {
-    match opts.as_ref() {
-        Some(o) => encode_options(o),
-        None => encode_options(&default_options()),
+/// The caller's options (as far as its ABI minor knows them), or the defaults for NULL.
+unsafe fn options_arg(abi_version: u32, opts: *const sdv_encode_options) -> R<Encode> {
+    if opts.is_null() {
+        return encode_options(&default_options());
     }
+    let o = read_prefix(opts, default_options(), options_len(minor_of(abi_version)));
+    encode_options(&o)
 }
+
+/// Samples the surface comparison of a quality target takes (as the command line).
+const TARGET_SAMPLES: usize = 200_000;
 
 /// Encodes a triangle mesh: `positions` holds `3 * vertex_count` floats (x y z per vertex),
 /// `indices` `3 * triangle_count` vertex indices. `opts` may be NULL for the defaults. On
 /// success `*out` is a new buffer holding the `.sdv` file, to free with `sdv_buffer_free`; on
 /// failure NULL. The arrays are only read during the call. Fails with `SDV_ERR_INVALID` for no
 /// triangles, an index out of range, a non-finite coordinate, all vertices in one point or a
-/// bad option, and `SDV_ERR_TOO_LARGE` for a grid beyond the memory available.
+/// bad option, `SDV_ERR_TOO_LARGE` for a grid beyond the memory available (see
+/// `sdv_encode_memory_estimate`), and `SDV_ERR_CANCELLED` when `opts->progress` asked.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_encode(
     abi_version: u32,
@@ -661,7 +977,7 @@ pub unsafe extern "C" fn sdv_encode(
             .ok_or_else(|| too_many("triangle_count", triangle_count))?;
         let p = slice(positions, nv, "positions")?;
         let t = slice(indices, nt, "indices")?;
-        let opts = options_arg(opts)?;
+        let enc = options_arg(abi_version, opts)?;
         let mut mesh = Mesh {
             positions: try_vec(vertex_count, "positions")?,
             triangles: try_vec(triangle_count, "indices")?,
@@ -670,16 +986,26 @@ pub unsafe extern "C" fn sdv_encode(
             .extend(p.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
         mesh.triangles
             .extend(t.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
-        let (bytes, _) = parallel(|| codec::encode_mesh(&mesh, &opts))?;
+        let bytes = parallel(|| {
+            with_progress(enc.progress, |p| match enc.target {
+                None => codec::encode_mesh_with(&mesh, &enc.opts, p).map(|(b, _)| b),
+                Some(db) => {
+                    codec::encode_mesh_to_psnr_with(&mesh, &enc.opts, db, TARGET_SAMPLES, p)
+                        .map(|(b, _, _)| b)
+                }
+            })
+        })??;
         *out = boxed(sdv_buffer { bytes });
         Ok(SDV_OK)
     })
 }
 
-/// Encodes a signed-distance volume (negative inside) on `grid`: `samples` holds
-/// `dims[0] * dims[1] * dims[2]` floats, x fastest (sample `(i, j, k)` at
-/// `i + dims[0] * (j + dims[1] * k)`). `opts` may be NULL; its `resolution` and `cell` are
-/// ignored. On success `*out` is a new buffer, to free with `sdv_buffer_free`.
+/// Encodes a signed-distance volume on `grid`: `samples` holds `dims[0] * dims[1] * dims[2]`
+/// floats, x fastest (sample `(i, j, k)` at `i + dims[0] * (j + dims[1] * k)`), each a finite
+/// distance, negative inside (see "Volumes" at the top); a NaN or infinite sample is
+/// `SDV_ERR_INVALID`, naming the first. `opts` may be NULL; its `resolution`, `cell` and
+/// `sign` are ignored. A quality target is measured against the volume's own zero
+/// isosurface. On success `*out` is a new buffer, to free with `sdv_buffer_free`.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_encode_volume(
     abi_version: u32,
@@ -718,13 +1044,113 @@ pub unsafe extern "C" fn sdv_encode_volume(
             ));
         }
         let s = slice(samples, n, "samples")?;
-        let opts = options_arg(opts)?;
+        if let Some(i) = s.iter().position(|v| !v.is_finite()) {
+            let (x, y) = (i % g.dims[0], i / g.dims[0]);
+            return Err(fail(
+                SDV_ERR_INVALID,
+                format!(
+                    "samples[{i}] (sample ({}, {}, {})) is {}: every sample must be a finite \
+                     distance",
+                    x,
+                    y % g.dims[1],
+                    y / g.dims[1],
+                    s[i]
+                ),
+            ));
+        }
+        let enc = options_arg(abi_version, opts)?;
         let mut data = try_vec(n, "samples")?;
         data.extend_from_slice(s);
         let vol = Volume { grid, data };
-        let (bytes, _) = parallel(|| codec::encode_volume(&vol, &opts))?;
+        let bytes = parallel(|| {
+            with_progress(enc.progress, |p| match enc.target {
+                None => codec::encode_volume_with(&vol, &enc.opts, p).map(|(b, _)| b),
+                Some(db) => {
+                    let reference = libsdv::surface::try_extract_mesh_at(&vol, 0.0)?;
+                    if reference.triangles.is_empty() {
+                        return Err(Error::invalid(
+                            "opts: a quality target needs a surface to measure, but the \
+                             volume has no zero isosurface",
+                        ));
+                    }
+                    codec::encode_volume_to_psnr_with(
+                        &vol,
+                        &reference,
+                        &enc.opts,
+                        db,
+                        TARGET_SAMPLES,
+                        p,
+                    )
+                    .map(|(b, _, _)| b)
+                }
+            })
+        })??;
         *out = boxed(sdv_buffer { bytes });
         Ok(SDV_OK)
+    })
+}
+
+/// Peak working memory of a mesh encode, per sample of its grid: the distance transform's
+/// state, the volume, then the coefficients and the coder's state. Measured as peak resident
+/// memory over samples for the bunny at resolution 128 and 256: 24 bytes with pseudonormal
+/// signs, 29 with winding numbers (DESIGN.md, "The C library"); 32 leaves a margin.
+const ENCODE_BYTES_PER_SAMPLE: u64 = 32;
+
+/// (ABI 1.1) What encoding a mesh with bounding box `lo`..`hi` (3 doubles each, in the mesh's
+/// units) and `opts` (NULL for the defaults) would take, with no work done: `*grid` the grid
+/// it would use, `*bytes` its peak working memory (the mesh's own arrays not included) and
+/// `*available` the memory this machine has available now (0 if it cannot tell). Each output
+/// may be NULL. Returns `SDV_ERR_TOO_LARGE`, with both figures in the message, when `*bytes`
+/// exceeds `*available` (the outputs are filled all the same) or the grid exceeds the format's
+/// 2^31 samples; `SDV_ERR_INVALID` for a bad box or option.
+#[no_mangle]
+pub unsafe extern "C" fn sdv_encode_memory_estimate(
+    abi_version: u32,
+    lo: *const f64,
+    hi: *const f64,
+    opts: *const sdv_encode_options,
+    bytes: *mut u64,
+    available: *mut u64,
+    grid: *mut sdv_grid,
+) -> sdv_status {
+    guard("sdv_encode_memory_estimate", || {
+        check_abi(abi_version)?;
+        let lo = slice(lo, 3, "lo")?;
+        let hi = slice(hi, 3, "hi")?;
+        let enc = options_arg(abi_version, opts)?;
+        let (lo, hi) = ([lo[0], lo[1], lo[2]], [hi[0], hi[1], hi[2]]);
+        if lo.iter().chain(&hi).any(|v| !v.is_finite()) || (0..3).any(|a| hi[a] < lo[a]) {
+            return Err(fail(
+                SDV_ERR_INVALID,
+                format!("bounding box {lo:?} to {hi:?} is not finite with lo <= hi"),
+            ));
+        }
+        let g = Grid::around(lo, hi, enc.opts.sizing)?;
+        let need = g.len() as u64 * ENCODE_BYTES_PER_SAMPLE;
+        let avail = libsdv::volume::available_memory();
+        if let Some(b) = bytes.as_mut() {
+            *b = need;
+        }
+        if let Some(a) = available.as_mut() {
+            *a = avail.unwrap_or(0);
+        }
+        if let Some(gr) = grid.as_mut() {
+            *gr = grid_of(&g);
+        }
+        match avail {
+            Some(a) if need > a => Err(fail(
+                SDV_ERR_TOO_LARGE,
+                format!(
+                    "grid {}x{}x{} needs about {} MiB to encode, but {} MiB are available",
+                    g.dims[0],
+                    g.dims[1],
+                    g.dims[2],
+                    need.div_ceil(1 << 20),
+                    a >> 20
+                ),
+            )),
+            _ => Ok(SDV_OK),
+        }
     })
 }
 
@@ -758,12 +1184,67 @@ fn is_short(e: &Error) -> bool {
     matches!(e, Error::Invalid(m) if m.contains("shorter than its header"))
 }
 
+/// A lower bound on the header length of the file `bytes` begins (spec/SDV.md §4, §8.1), from
+/// the chunk lengths present: each chunk whose length is in counts in full, each required
+/// chunk not yet seen at its smallest, and DATA's length and tag last. It is the exact length
+/// once the length and tag of the last chunk before DATA are in.
+fn header_bound(bytes: &[u8]) -> usize {
+    const SIGNATURE: usize = 8;
+    const FRAMING: usize = 12;
+    const HEAD_LEN: usize = 64;
+    let u32_at = |at: usize| -> Option<usize> {
+        let b = bytes.get(at..at + 4)?;
+        Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+    };
+    let (mut head, mut band, mut pass) = (false, false, false);
+    let mut steps = 0usize;
+    // The smallest the required chunks not seen yet can be, then DATA's length and tag.
+    let rest = |head: bool, band: bool, pass: bool, steps: usize| {
+        let mut n = FRAMING - 4;
+        if !head {
+            n += FRAMING + HEAD_LEN;
+        }
+        if !band {
+            n += FRAMING + steps + 1;
+        }
+        if !pass {
+            n += FRAMING;
+        }
+        n
+    };
+    let mut pos = SIGNATURE;
+    loop {
+        let (Some(len), Some(tag)) = (u32_at(pos), bytes.get(pos + 4..pos + 8)) else {
+            return pos + rest(head, band, pass, steps);
+        };
+        match tag {
+            b"DATA" => return pos + FRAMING - 4,
+            b"HEAD" => {
+                head = true;
+                steps = bytes.get(pos + 8 + 56).map_or(0, |&s| s as usize);
+            }
+            b"BAND" => band = true,
+            b"PASS" => pass = true,
+            _ => {}
+        }
+        let end = pos.saturating_add(FRAMING).saturating_add(len);
+        if end > bytes.len() {
+            return end.saturating_add(rest(head, band, pass, steps));
+        }
+        pos = end;
+    }
+}
+
 impl sdv_decoder {
-    fn new() -> sdv_decoder {
+    fn new(minor: u32) -> sdv_decoder {
         sdv_decoder {
             bytes: Vec::new(),
             open: None,
             opened_at: 0,
+            minor,
+            limits: Limits::default(),
+            memory_limit: 0,
+            progress: None,
         }
     }
 
@@ -772,6 +1253,15 @@ impl sdv_decoder {
         self.open
             .as_ref()
             .map(|d| d.payload_offset() + d.payload_total() + 4)
+    }
+
+    /// The limits a decode is held to now: the caller's memory limit, or the default's.
+    fn limits(&self) -> Limits {
+        let mut l = Limits::default();
+        if self.memory_limit > 0 {
+            l.max_memory = self.memory_limit;
+        }
+        l
     }
 
     /// Appends `data`; on failure the decoder is as it was.
@@ -800,14 +1290,20 @@ impl sdv_decoder {
         if self.open.is_some() && Some(self.bytes.len()) != self.file_bytes() {
             return Ok(SDV_OK);
         }
-        match Decoder::open(&self.bytes) {
+        self.limits = self.limits();
+        match Decoder::open_with(&self.bytes, &self.limits) {
             Ok(d) => {
                 self.open = Some(d);
                 self.opened_at = self.bytes.len();
                 Ok(SDV_OK)
             }
             Err(e) if self.open.is_none() && is_short(&e) => {
-                set_error(&format!("sdv_decoder_append: {e}"));
+                let have = self.bytes.len();
+                set_error(&format!(
+                    "sdv_decoder_append: {have} bytes present; the header is at least {} \
+                     bytes (exact once the last chunk before DATA has begun)",
+                    header_bound(&self.bytes)
+                ));
                 Ok(SDV_NEED_MORE)
             }
             Err(e) => {
@@ -820,15 +1316,40 @@ impl sdv_decoder {
     /// The decoder on every byte present, or `None` before the header is whole.
     fn current(&mut self) -> R<Option<&Decoder>> {
         if self.open.is_some() && self.opened_at != self.bytes.len() {
-            self.open = Some(Decoder::open(&self.bytes)?);
+            self.open = Some(Decoder::open_with(&self.bytes, &self.limits)?);
             self.opened_at = self.bytes.len();
         }
         Ok(self.open.as_ref())
     }
+
+    /// Working memory of a decode of this file (any level): the library's estimate, which
+    /// its limit is compared against.
+    fn decode_memory(d: &Decoder) -> u64 {
+        d.grid().len() as u64 * DECODE_BYTES_PER_SAMPLE
+    }
+
+    /// `SDV_ERR_TOO_LARGE` when a decode would exceed the memory limit.
+    fn check_memory(&self, d: &Decoder) -> R<()> {
+        let need = Self::decode_memory(d);
+        let limit = self.limits().max_memory;
+        if need > limit {
+            let [nx, ny, nz] = d.grid().dims;
+            return Err(fail(
+                SDV_ERR_TOO_LARGE,
+                format!(
+                    "grid {nx}x{ny}x{nz} needs about {} MiB to decode; the limit is {} MiB",
+                    need.div_ceil(1 << 20),
+                    limit >> 20
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Creates an incremental decoder with no bytes yet: feed it with `sdv_decoder_append` and
-/// decode whenever you like once the header is in. Free with `sdv_decoder_free`.
+/// decode whenever you like once the header is in. Free with `sdv_decoder_free`. For
+/// untrusted input, set a memory limit (`sdv_decoder_set_memory_limit`) before appending.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_decoder_new(
     abi_version: u32,
@@ -837,7 +1358,7 @@ pub unsafe extern "C" fn sdv_decoder_new(
     guard("sdv_decoder_new", || {
         let out = out_param(out, "out")?;
         check_abi(abi_version)?;
-        *out = boxed(sdv_decoder::new());
+        *out = boxed(sdv_decoder::new(minor_of(abi_version)));
         Ok(SDV_OK)
     })
 }
@@ -847,7 +1368,8 @@ pub unsafe extern "C" fn sdv_decoder_new(
 /// `sdv_decoder_free` (more bytes may still be appended); on failure NULL. A corrupt file
 /// (bad signature, a checksum mismatch, a malformed header, bytes after the last chunk) is
 /// `SDV_ERR_INVALID`; a newer format version or an unknown required chunk
-/// `SDV_ERR_NOT_SUPPORTED`.
+/// `SDV_ERR_NOT_SUPPORTED`; a grid beyond the default memory limit (8 GiB or the memory
+/// available, whichever is less) `SDV_ERR_TOO_LARGE`.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_decoder_open(
     abi_version: u32,
@@ -859,24 +1381,29 @@ pub unsafe extern "C" fn sdv_decoder_open(
         let out = out_param(out, "out")?;
         check_abi(abi_version)?;
         let bytes = slice(data, size, "data")?;
-        let mut dec = sdv_decoder::new();
+        let mut dec = sdv_decoder::new(minor_of(abi_version));
         match dec.append(bytes)? {
             SDV_OK => {
                 *out = boxed(dec);
                 Ok(SDV_OK)
             }
-            _ => {
-                let e = Decoder::open(bytes).err().map(|e| e.to_string());
-                Err(fail(SDV_ERR_TRUNCATED, e.unwrap_or_default()))
-            }
+            _ => Err(fail(
+                SDV_ERR_TRUNCATED,
+                format!(
+                    "file is {size} bytes, shorter than its header: at least {} bytes are \
+                     needed before the payload starts",
+                    header_bound(bytes)
+                ),
+            )),
         }
     })
 }
 
 /// Appends the next `size` bytes of the file (NULL is allowed when `size` is 0). Returns
 /// `SDV_OK` once the header is complete (decoding is possible from then on), `SDV_NEED_MORE`
-/// before that, and a failure for a corrupt file or bytes past its end; after a failure the
-/// decoder is unchanged and still usable.
+/// before that (`sdv_decoder_info` then says how long the header is at least), and a failure
+/// for a corrupt file, bytes past its end, or a header whose grid exceeds the memory limit
+/// (`SDV_ERR_TOO_LARGE`); after a failure the decoder is unchanged and still usable.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_decoder_append(
     dec: *mut sdv_decoder,
@@ -890,8 +1417,9 @@ pub unsafe extern "C" fn sdv_decoder_append(
     })
 }
 
-/// What the decoder knows: `SDV_OK` and `*info` filled, or `SDV_NEED_MORE` (with only
-/// `bytes_present` set) before the header is complete.
+/// What the decoder knows: `SDV_OK` and `*info` filled, or `SDV_NEED_MORE` before the header
+/// is complete, with only `bytes_present` and `header_bytes` (the least the header can be)
+/// set.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_decoder_info(
     dec: *mut sdv_decoder,
@@ -899,30 +1427,197 @@ pub unsafe extern "C" fn sdv_decoder_info(
 ) -> sdv_status {
     guard("sdv_decoder_info", || {
         let dec = handle_mut(dec, "dec")?;
-        let info = handle_mut(info, "info")?;
-        *info = sdv_info {
+        handle_mut(info, "info")?;
+        let len = info_len(dec.minor);
+        let mut out = sdv_info {
             bytes_present: dec.bytes.len(),
             ..sdv_info::default()
         };
         let file_bytes = dec.file_bytes().unwrap_or(0);
         let Some(d) = dec.current()? else {
-            set_error("sdv_decoder_info: the header is not complete yet");
+            out.header_bytes = header_bound(&dec.bytes);
+            write_prefix(info, &out, len);
+            set_error(&format!(
+                "sdv_decoder_info: the header is not complete yet: {} bytes present, at least {} \
+                 needed",
+                out.bytes_present, out.header_bytes
+            ));
             return Ok(SDV_NEED_MORE);
         };
         let present = d.payload_present();
-        info.grid = grid_of(&d.grid());
-        info.levels = d.levels() as u32;
-        info.passes = d.passes().len() as u32;
-        info.passes_present = d
+        out.grid = grid_of(&d.grid());
+        out.levels = d.levels() as u32;
+        out.passes = d.passes().len() as u32;
+        out.passes_present = d
             .passes()
             .iter()
             .filter(|p| p.end as usize <= present)
             .count() as u32;
-        info.header_bytes = d.payload_offset();
-        info.file_bytes = file_bytes;
-        info.complete = i32::from(!d.truncated());
+        out.header_bytes = d.payload_offset();
+        out.file_bytes = file_bytes;
+        out.complete = i32::from(!d.truncated());
+        out.up_axis = up_code(d.up());
+        write_prefix(info, &out, len);
         Ok(SDV_OK)
     })
+}
+
+/// (ABI 1.1) Caps the working memory of this decoder's decodes at `bytes` (0: the default,
+/// 8 GiB or the memory available, whichever is less), the library's `codec::Limits`. A header
+/// whose grid would need more is refused by `sdv_decoder_append` with `SDV_ERR_TOO_LARGE`
+/// before anything is allocated for it; set the limit before appending untrusted bytes. When
+/// the header is already in and needs more, this returns `SDV_ERR_TOO_LARGE` (the limit is
+/// set all the same, and decodes are refused).
+#[no_mangle]
+pub unsafe extern "C" fn sdv_decoder_set_memory_limit(
+    dec: *mut sdv_decoder,
+    bytes: u64,
+) -> sdv_status {
+    guard("sdv_decoder_set_memory_limit", || {
+        let dec = handle_mut(dec, "dec")?;
+        dec.memory_limit = bytes;
+        dec.limits = dec.limits();
+        match dec.open.as_ref() {
+            Some(d) => dec.check_memory(d).map(|()| SDV_OK),
+            None => Ok(SDV_OK),
+        }
+    })
+}
+
+/// (ABI 1.1) The working memory in bytes a decode at `level` of this file would take (the
+/// figure the memory limit is compared against; the output mesh or volume comes on top), as
+/// soon as the header is in: `SDV_NEED_MORE` before. `level` beyond `sdv_info.levels` is
+/// `SDV_ERR_INVALID`.
+#[no_mangle]
+pub unsafe extern "C" fn sdv_decoder_memory(
+    dec: *mut sdv_decoder,
+    level: u32,
+    bytes: *mut u64,
+) -> sdv_status {
+    guard("sdv_decoder_memory", || {
+        let dec = handle_mut(dec, "dec")?;
+        let out = handle_mut(bytes, "bytes")?;
+        let Some(d) = dec.current()? else {
+            set_error("sdv_decoder_memory: the header is not complete yet");
+            return Ok(SDV_NEED_MORE);
+        };
+        check_level(d, level)?;
+        *out = sdv_decoder::decode_memory(d);
+        Ok(SDV_OK)
+    })
+}
+
+/// (ABI 1.1) Sets the progress callback of this decoder's later decodes (`fn` NULL for none);
+/// `user` is passed to it. Stages `SDV_STAGE_DECODING` then, when a mesh is asked for,
+/// `SDV_STAGE_SURFACE`; a nonzero return cancels the decode (`SDV_ERR_CANCELLED`, nothing
+/// output, the decoder unchanged).
+#[no_mangle]
+pub unsafe extern "C" fn sdv_decoder_set_progress(
+    dec: *mut sdv_decoder,
+    r#fn: sdv_progress_fn,
+    user: *mut c_void,
+) -> sdv_status {
+    guard("sdv_decoder_set_progress", || {
+        let dec = handle_mut(dec, "dec")?;
+        dec.progress = Callback::new(r#fn, user);
+        Ok(SDV_OK)
+    })
+}
+
+fn check_level(d: &Decoder, level: u32) -> R<()> {
+    if level as usize > d.levels() {
+        return Err(fail(
+            SDV_ERR_INVALID,
+            format!(
+                "level {level} asked for, but this file has levels 0 to {}",
+                d.levels()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The grid a decode at `level` gives (checked by [`check_level`]).
+fn level_grid(d: &Decoder, level: u32) -> Grid {
+    let full = d.grid();
+    let level = level as usize;
+    let dims = if level == 0 {
+        full.dims
+    } else {
+        d.layout().extent_after(3 * level)
+    };
+    Grid {
+        origin: full.origin,
+        h: full.h * (1u64 << level) as f64,
+        dims,
+    }
+}
+
+fn budget_of(budget: u32, amount: usize) -> R<Budget> {
+    match budget {
+        SDV_BUDGET_ALL => Ok(Budget::All),
+        SDV_BUDGET_BYTES => Ok(Budget::Bytes(amount)),
+        SDV_BUDGET_PASSES => Ok(Budget::Passes(amount)),
+        b => Err(fail(
+            SDV_ERR_INVALID,
+            format!("budget {b} is not an SDV_BUDGET_ value"),
+        )),
+    }
+}
+
+/// One decode and, if asked, its surface, with the decoder's progress callback.
+fn decode_one(
+    dec: &mut sdv_decoder,
+    budget: Budget,
+    level: u32,
+    want_mesh: bool,
+) -> R<Option<(codec::Decoded, Option<Mesh>, usize)>> {
+    let progress = dec.progress;
+    let file_bytes = dec.file_bytes().unwrap_or(0);
+    dec.limits = dec.limits();
+    let Some(d) = dec.current()? else {
+        return Ok(None);
+    };
+    check_level(d, level)?;
+    // `current` reopened with the limits; the estimate covers any level.
+    let need = sdv_decoder::decode_memory(d);
+    if need > dec.limits.max_memory {
+        let d = dec.open.as_ref().expect("opened above");
+        dec.check_memory(d)?;
+    }
+    let d = dec.open.as_ref().expect("opened above");
+    let (decoded, mesh) = parallel(|| {
+        with_progress(progress, |p| {
+            let split = if want_mesh { 0.7 } else { 1.0 };
+            let decoded = d.decode_with_progress(budget, level as usize, p.part(0.0, split))?;
+            let mesh = if want_mesh {
+                let s = p.part(split, 1.0);
+                s.report(Stage::Surface, 0.0)?;
+                let m = libsdv::surface::try_extract_mesh_at(&decoded.volume, 0.0)?;
+                s.report(Stage::Surface, 1.0)?;
+                Some(m)
+            } else {
+                None
+            };
+            Ok((decoded, mesh))
+        })
+    })??;
+    // A complete decode is determined by the whole file: its final CRC says it is complete.
+    let used = if decoded.complete {
+        file_bytes
+    } else {
+        decoded.bytes_used
+    };
+    Ok(Some((decoded, mesh, used)))
+}
+
+fn stats_of(decoded: &codec::Decoded, used: usize) -> sdv_decode_stats {
+    sdv_decode_stats {
+        bytes_used: used,
+        passes_complete: decoded.passes_complete as u32,
+        complete: i32::from(decoded.complete),
+        grid: grid_of(&decoded.volume.grid),
+    }
 }
 
 /// Decodes the bytes present at resolution `level` (0 = full; see `sdv_info.levels`), limited
@@ -935,7 +1630,8 @@ pub unsafe extern "C" fn sdv_decoder_info(
 /// §13.8a); a whole file decodes exactly. The mesh's vertices sit slightly off the zero set,
 /// so that its flat triangles straddle the curved surface instead of lying on its concave side.
 /// `level` beyond `sdv_info.levels`, a byte budget below `sdv_info.header_bytes` or an unknown
-/// `budget` is `SDV_ERR_INVALID`.
+/// `budget` is `SDV_ERR_INVALID`; a decode beyond the memory limit `SDV_ERR_TOO_LARGE`; a
+/// cancel from the progress callback `SDV_ERR_CANCELLED`.
 ///
 /// Outputs, each optional (NULL when not wanted): `*mesh`, the zero isosurface as a new mesh;
 /// `*volume`, the distance volume as a new volume; `*stats`, what the decode used. The mesh
@@ -961,38 +1657,13 @@ pub unsafe extern "C" fn sdv_decoder_decode(
             *v = std::ptr::null_mut();
         }
         let dec = handle_mut(dec, "dec")?;
-        let budget = match budget {
-            SDV_BUDGET_ALL => Budget::All,
-            SDV_BUDGET_BYTES => Budget::Bytes(amount),
-            SDV_BUDGET_PASSES => Budget::Passes(amount),
-            b => {
-                return Err(fail(
-                    SDV_ERR_INVALID,
-                    format!("budget {b} is not an SDV_BUDGET_ value"),
-                ))
-            }
-        };
-        let Some(d) = dec.current()? else {
+        let budget = budget_of(budget, amount)?;
+        let Some((decoded, m, used)) = decode_one(dec, budget, level, mesh.is_some())? else {
             set_error("sdv_decoder_decode: the header is not complete yet");
             return Ok(SDV_NEED_MORE);
         };
-        let want_mesh = mesh.is_some();
-        let (decoded, m) = parallel(|| -> libsdv::Result<_> {
-            let decoded = d.decode(budget, level as usize)?;
-            let m = if want_mesh {
-                Some(libsdv::surface::try_extract_mesh_at(&decoded.volume, 0.0)?)
-            } else {
-                None
-            };
-            Ok((decoded, m))
-        })?;
         if let Some(s) = stats.as_mut() {
-            *s = sdv_decode_stats {
-                bytes_used: decoded.bytes_used,
-                passes_complete: decoded.passes_complete as u32,
-                complete: i32::from(decoded.complete),
-                grid: grid_of(&decoded.volume.grid),
-            };
+            *s = stats_of(&decoded, used);
         }
         if let (Some(out), Some(m)) = (mesh, m) {
             *out = boxed(sdv_mesh { mesh: m });
@@ -1001,6 +1672,87 @@ pub unsafe extern "C" fn sdv_decoder_decode(
             *out = boxed(sdv_volume {
                 vol: decoded.volume,
             });
+        }
+        Ok(SDV_OK)
+    })
+}
+
+/// (ABI 1.1) The grid a decode at `level` gives (what `sdv_decode_stats.grid` will say), to
+/// size a buffer for `sdv_decoder_decode_volume_into`: `SDV_NEED_MORE` before the header is
+/// in, `SDV_ERR_INVALID` for a level beyond `sdv_info.levels`.
+#[no_mangle]
+pub unsafe extern "C" fn sdv_decoder_level_grid(
+    dec: *mut sdv_decoder,
+    level: u32,
+    grid: *mut sdv_grid,
+) -> sdv_status {
+    guard("sdv_decoder_level_grid", || {
+        let dec = handle_mut(dec, "dec")?;
+        let out = handle_mut(grid, "grid")?;
+        let Some(d) = dec.current()? else {
+            set_error("sdv_decoder_level_grid: the header is not complete yet");
+            return Ok(SDV_NEED_MORE);
+        };
+        check_level(d, level)?;
+        *out = grid_of(&level_grid(d, level));
+        Ok(SDV_OK)
+    })
+}
+
+/// (ABI 1.1) `sdv_decoder_decode` of the volume alone, into the caller's `samples`: `capacity`
+/// floats, at least `dims[0] * dims[1] * dims[2]` of `sdv_decoder_level_grid(dec, level)`
+/// (fewer is `SDV_ERR_INVALID`, naming both counts, with nothing written). The samples are
+/// written x fastest as `sdv_volume_samples` gives them; `*stats` (may be NULL) as for
+/// `sdv_decoder_decode`. On failure `samples` may have been partly written.
+#[no_mangle]
+pub unsafe extern "C" fn sdv_decoder_decode_volume_into(
+    dec: *mut sdv_decoder,
+    budget: u32,
+    amount: usize,
+    level: u32,
+    samples: *mut f32,
+    capacity: usize,
+    stats: *mut sdv_decode_stats,
+) -> sdv_status {
+    guard("sdv_decoder_decode_volume_into", || {
+        let dec = handle_mut(dec, "dec")?;
+        let budget = budget_of(budget, amount)?;
+        let Some(d) = dec.current()? else {
+            set_error("sdv_decoder_decode_volume_into: the header is not complete yet");
+            return Ok(SDV_NEED_MORE);
+        };
+        check_level(d, level)?;
+        let n = level_grid(d, level).len();
+        if capacity < n {
+            let [nx, ny, nz] = level_grid(d, level).dims;
+            return Err(fail(
+                SDV_ERR_INVALID,
+                format!(
+                    "capacity {capacity} floats is less than the {n} samples of level {level}'s \
+                     {nx}x{ny}x{nz} grid"
+                ),
+            ));
+        }
+        if samples.is_null() {
+            return Err(null("samples"));
+        }
+        if (samples as usize) % std::mem::align_of::<f32>() != 0 {
+            return Err(fail(SDV_ERR_INVALID, "samples is not aligned to 4 bytes"));
+        }
+        let Some((decoded, _, used)) = decode_one(dec, budget, level, false)? else {
+            return Ok(SDV_NEED_MORE);
+        };
+        let data = &decoded.volume.data;
+        if data.len() != n {
+            return Err(fail(
+                SDV_ERR_INTERNAL,
+                format!("decoded {} samples, expected {n}", data.len()),
+            ));
+        }
+        // SAFETY: the caller promises `capacity` writable floats at `samples`; n <= capacity.
+        std::ptr::copy_nonoverlapping(data.as_ptr(), samples, n);
+        if let Some(s) = stats.as_mut() {
+            *s = stats_of(&decoded, used);
         }
         Ok(SDV_OK)
     })
@@ -1040,7 +1792,7 @@ pub unsafe extern "C" fn sdv_volume_sample_count(volume: *const sdv_volume) -> u
 }
 
 /// The signed distances, x fastest (sample `(i, j, k)` at `i + dims[0] * (j + dims[1] * k)`),
-/// negative inside, owned by the volume; NULL when `volume` is NULL.
+/// negative inside (see "Volumes" at the top), owned by the volume; NULL when `volume` is NULL.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_volume_samples(volume: *const sdv_volume) -> *const f32 {
     guard_value("sdv_volume_samples", std::ptr::null(), || {
@@ -1059,7 +1811,7 @@ pub unsafe extern "C" fn sdv_volume_extract_mesh(
     guard("sdv_volume_extract_mesh", || {
         let out = out_param(out, "out")?;
         let v = handle(volume, "volume")?;
-        let mesh = parallel(|| libsdv::surface::try_extract_mesh_at(&v.vol, iso))?;
+        let mesh = parallel(|| libsdv::surface::try_extract_mesh_at(&v.vol, iso))??;
         *out = boxed(sdv_mesh { mesh });
         Ok(SDV_OK)
     })
@@ -1145,28 +1897,81 @@ mod tests {
     }
 
     #[test]
-    fn parallel_runs_on_one_or_many_threads() {
-        use rayon::prelude::*;
-        let sum = |n: u64| parallel(move || (0..n).into_par_iter().sum::<u64>());
-        assert_eq!(sum(1000), 499500);
-        assert_eq!(parallel(rayon::current_num_threads), 1);
-        sdv_set_threads(3);
-        assert_eq!(sum(1000), 499500);
-        assert_eq!(parallel(rayon::current_num_threads), 3);
-        sdv_set_threads(1);
+    fn thread_counts_are_bounded() {
+        assert_eq!(sdv_set_threads(SDV_MAX_THREADS + 1), SDV_ERR_INVALID);
+        assert!(last_error().contains("SDV_MAX_THREADS"), "{}", last_error());
+        assert_eq!(sdv_get_threads(), 1);
+        assert_eq!(sdv_set_threads(SDV_MAX_THREADS), SDV_OK);
+        assert_eq!(sdv_get_threads(), threads::cores().min(SDV_MAX_THREADS));
+        assert_eq!(sdv_set_threads(0), SDV_OK);
+        assert_eq!(sdv_get_threads(), 1);
+    }
+
+    #[test]
+    fn old_callers_see_only_their_fields() {
+        let mut o = std::mem::MaybeUninit::<sdv_encode_options>::uninit();
+        let p = o.as_mut_ptr();
+        let size = std::mem::size_of::<sdv_encode_options>();
+        unsafe { p.cast::<u8>().write_bytes(0xAA, size) };
+        assert_eq!(unsafe { sdv_encode_options_init(0x0100, p) }, SDV_OK);
+        let known = options_len(0);
+        let bytes = unsafe { std::slice::from_raw_parts(p.cast::<u8>(), size) };
+        assert!(
+            bytes[known..].iter().all(|&b| b == 0xAA),
+            "1.1 fields untouched"
+        );
+        assert_eq!(known, 40);
+        assert_eq!(info_len(0), 100);
+        // What a 1.0 caller's bytes mean: the known fields, the rest defaults.
+        let read = unsafe { read_prefix(p, default_options(), known) };
+        assert_eq!(read.sign, SDV_SIGN_AUTO);
+        assert_eq!(read.target_psnr, 0.0);
+        assert!(read.progress.is_none());
+    }
+
+    #[test]
+    fn header_bounds_grow_to_the_header_length() {
+        let mesh = Mesh {
+            positions: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, 0.0, 1.0],
+            ],
+            triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+        };
+        let opts = EncodeOptions {
+            sizing: Sizing::Resolution(16),
+            ..EncodeOptions::default()
+        };
+        let (file, _) = codec::encode_mesh(&mesh, &opts).unwrap();
+        let header = Decoder::open(&file).unwrap().payload_offset();
+        // The meta chunk is the last before DATA: its length and tag fix the header's.
+        let meta = file.windows(4).position(|w| w == b"meta").unwrap() - 4;
+        let mut last = 0;
+        for n in 0..=header {
+            let b = header_bound(&file[..n]);
+            assert!(b >= last && b <= header, "prefix {n}: {b} of {header}");
+            assert!(b > n || n == header, "prefix {n}: {b}");
+            if n >= meta + 8 {
+                assert_eq!(b, header, "prefix {n}");
+            }
+            last = b;
+        }
     }
 
     #[test]
     fn status_names_match_the_enum() {
-        for s in [
-            SDV_OK,
-            SDV_NEED_MORE,
-            SDV_ERR_NULL,
-            SDV_ERR_INTERNAL,
-            SDV_ERR_TRUNCATED,
+        for (s, want) in [
+            (SDV_OK, "SDV_OK"),
+            (SDV_NEED_MORE, "SDV_NEED_MORE"),
+            (SDV_ERR_NULL, "SDV_ERR_NULL"),
+            (SDV_ERR_INTERNAL, "SDV_ERR_INTERNAL"),
+            (SDV_ERR_TRUNCATED, "SDV_ERR_TRUNCATED"),
+            (SDV_ERR_CANCELLED, "SDV_ERR_CANCELLED"),
         ] {
-            let name = unsafe { CStr::from_ptr(sdv_status_name(s as i32)) };
-            assert_eq!(name.to_str().unwrap(), format!("{s:?}"));
+            let name = unsafe { CStr::from_ptr(sdv_status_name(s)) };
+            assert_eq!(name.to_str().unwrap(), want);
         }
     }
 }

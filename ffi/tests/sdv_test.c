@@ -5,6 +5,7 @@
 #include "sdv.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -81,6 +82,8 @@ static void test_versions(void) {
     sdv_encode_options opts;
     CHECK(sdv_abi_version() == SDV_ABI_VERSION);
     CHECK(sdv_version() == 0x000100u);
+    CHECK(sdv_version() ==
+          ((SDV_VERSION_MAJOR << 16) | (SDV_VERSION_MINOR << 8) | SDV_VERSION_PATCH));
     CHECK(strcmp(sdv_version_string(), "0.1.0") == 0);
     CHECK(strcmp(sdv_status_name(SDV_ERR_ABI), "SDV_ERR_ABI") == 0);
     CHECK(sdv_status_name(12345) != NULL);
@@ -208,6 +211,12 @@ static void test_corrupt(const uint8_t *file, size_t size, size_t header_bytes) 
     CHECK(error_mentions("signature"));
     CHECK_STATUS(open_and_decode(file, 20), SDV_ERR_TRUNCATED);
     CHECK(error_mentions("shorter than its header"));
+    CHECK_STATUS(open_and_decode(file, header_bytes - 8), SDV_ERR_TRUNCATED);
+    {
+        char want[64];
+        sprintf(want, "at least %u bytes", (unsigned)header_bytes);
+        CHECK(error_mentions(want)); /* exact: meta's length and tag are in */
+    }
     CHECK_STATUS(open_and_decode(file, header_bytes - 1), SDV_ERR_TRUNCATED);
     CHECK_STATUS(open_and_decode(file, header_bytes), SDV_OK);
     /* One flipped bit anywhere in the header before DATA is caught by a CRC or a check. */
@@ -421,6 +430,386 @@ static void test_volume_roundtrip(const sdv_volume *full, const char *scratch,
     sdv_buffer_free(buf);
 }
 
+
+/* Issue 22: a NaN or infinite sample is refused, naming the first. */
+static void test_nonfinite_samples(void) {
+    sdv_grid grid;
+    float s[64];
+    sdv_buffer *buf = NULL;
+    int i;
+    memset(&grid, 0, sizeof grid);
+    grid.dims[0] = grid.dims[1] = grid.dims[2] = 4;
+    grid.cell = 0.5;
+    for (i = 0; i < 64; i++) {
+        s[i] = (float)(i % 4) - 1.5f;
+    }
+    s[21] = (float)NAN;
+    CHECK_STATUS(sdv_encode_volume(SDV_ABI_VERSION, &grid, s, 64, NULL, &buf),
+                 SDV_ERR_INVALID);
+    CHECK(buf == NULL);
+    CHECK(error_mentions("samples[21] (sample (1, 1, 1))"));
+    s[21] = 0.5f;
+    s[63] = (float)HUGE_VAL;
+    CHECK_STATUS(sdv_encode_volume(SDV_ABI_VERSION, &grid, s, 64, NULL, &buf),
+                 SDV_ERR_INVALID);
+    CHECK(error_mentions("samples[63]"));
+    s[63] = 0.5f;
+    CHECK_STATUS(sdv_encode_volume(SDV_ABI_VERSION, &grid, s, 64, NULL, &buf), SDV_OK);
+    sdv_buffer_free(buf);
+}
+
+/* Issue 22: bytes_used is the shortest prefix that decodes the same: the whole file when
+ * complete, and a prefix of that length decodes to the same volume. */
+static void test_bytes_used(const uint8_t *file, size_t size, const sdv_info *info) {
+    sdv_decoder *dec = NULL;
+    sdv_volume *a = NULL, *b = NULL;
+    sdv_decode_stats st, st2;
+    size_t budget = info->header_bytes + (size - info->header_bytes) / 3;
+    CHECK_STATUS(sdv_decoder_open(SDV_ABI_VERSION, file, size, &dec), SDV_OK);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, NULL, NULL, &st), SDV_OK);
+    CHECK(st.complete == 1 && st.bytes_used == size);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_BYTES, budget, 0, NULL, &a, &st), SDV_OK);
+    CHECK(st.complete == 0 && st.bytes_used <= budget && st.bytes_used > info->header_bytes);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_BYTES, st.bytes_used, 0, NULL, &b, &st2),
+                 SDV_OK);
+    CHECK(st2.bytes_used == st.bytes_used && st2.passes_complete == st.passes_complete);
+    CHECK(rms_diff(a, b) == 0.0);
+    sdv_volume_free(a);
+    sdv_volume_free(b);
+    sdv_decoder_free(dec);
+}
+
+/* Issue 22: before the header is in, the decoder says how long it is at least, and exactly
+ * once the length and tag of the chunk before DATA (meta, in libsdv's files) have arrived. */
+static void test_header_length(const uint8_t *file, size_t header_bytes) {
+    sdv_decoder *dec = NULL;
+    sdv_info info;
+    size_t n, meta = 0, wrong = 0, last = 0;
+    for (n = 8; n + 4 <= header_bytes; n++) {
+        if (memcmp(file + n, "meta", 4) == 0) {
+            meta = n - 4;
+        }
+    }
+    CHECK(meta > 0);
+    CHECK_STATUS(sdv_decoder_new(SDV_ABI_VERSION, &dec), SDV_OK);
+    for (n = 0; n < header_bytes; n++) {
+        CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_NEED_MORE);
+        if (info.header_bytes <= n || info.header_bytes > header_bytes ||
+            info.header_bytes < last || info.bytes_present != n ||
+            (n >= meta + 8 && info.header_bytes != header_bytes)) {
+            wrong++;
+        }
+        last = info.header_bytes;
+        sdv_decoder_append(dec, file + n, 1);
+    }
+    CHECK(wrong == 0);
+    CHECK(error_mentions("at least"));
+    CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_OK);
+    CHECK(info.header_bytes == header_bytes);
+    sdv_decoder_free(dec);
+}
+
+/* What a progress callback saw. */
+typedef struct progress_log {
+    int calls, after_cancel, backwards, out_of_range;
+    uint32_t stages; /* bit per stage seen */
+    double last;
+    int cancel_at_stage; /* cancel on the first call in this stage; 0 never */
+    int cancelled;
+} progress_log;
+
+static int32_t on_progress(void *user, uint32_t stage, double fraction) {
+    progress_log *log = (progress_log *)user;
+    if (log->cancelled) {
+        log->after_cancel++;
+    }
+    log->calls++;
+    log->backwards += fraction < log->last;
+    log->out_of_range += !(fraction >= 0.0 && fraction <= 1.0);
+    log->last = fraction;
+    if (stage < 32) {
+        log->stages |= 1u << stage;
+    }
+    if ((int)stage == log->cancel_at_stage) {
+        log->cancelled = 1;
+        return 1;
+    }
+    return 0;
+}
+
+/* Issue 22: progress and cancellation, for encodes and decodes. */
+static void test_progress(const sdv_mesh *input) {
+    sdv_encode_options opts;
+    sdv_buffer *buf = NULL;
+    sdv_decoder *dec = NULL;
+    sdv_mesh *mesh = NULL;
+    sdv_volume *vol = NULL;
+    progress_log log;
+    const float *p = sdv_mesh_positions(input);
+    const uint32_t *t = sdv_mesh_indices(input);
+    size_t nv = sdv_mesh_vertex_count(input), nt = sdv_mesh_triangle_count(input);
+
+    CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, &opts), SDV_OK);
+    opts.resolution = 32;
+    opts.progress = on_progress;
+    opts.progress_user = &log;
+    memset(&log, 0, sizeof log);
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &buf), SDV_OK);
+    CHECK(log.calls >= 4 && log.backwards == 0 && log.out_of_range == 0 && log.last == 1.0);
+    CHECK(log.stages == ((1u << SDV_STAGE_DISTANCE) | (1u << SDV_STAGE_TRANSFORM) |
+                         (1u << SDV_STAGE_CODING)));
+
+    memset(&log, 0, sizeof log);
+    log.cancel_at_stage = SDV_STAGE_TRANSFORM;
+    {
+        sdv_buffer *cancelled = (sdv_buffer *)1;
+        CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &cancelled),
+                     SDV_ERR_CANCELLED);
+        CHECK(cancelled == NULL && log.cancelled == 1 && log.after_cancel == 0);
+        CHECK(error_mentions("cancelled"));
+    }
+
+    CHECK_STATUS(sdv_decoder_open(SDV_ABI_VERSION, sdv_buffer_data(buf), sdv_buffer_size(buf),
+                                  &dec),
+                 SDV_OK);
+    memset(&log, 0, sizeof log);
+    CHECK_STATUS(sdv_decoder_set_progress(dec, on_progress, &log), SDV_OK);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, &mesh, NULL, NULL), SDV_OK);
+    CHECK(log.calls >= 4 && log.backwards == 0 && log.last == 1.0);
+    CHECK(log.stages == ((1u << SDV_STAGE_DECODING) | (1u << SDV_STAGE_SURFACE)));
+    sdv_mesh_free(mesh);
+    mesh = NULL;
+    memset(&log, 0, sizeof log);
+    log.cancel_at_stage = SDV_STAGE_SURFACE;
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, &mesh, &vol, NULL),
+                 SDV_ERR_CANCELLED);
+    CHECK(mesh == NULL && vol == NULL && log.after_cancel == 0);
+    /* The decoder is unchanged: without the callback it decodes again. */
+    CHECK_STATUS(sdv_decoder_set_progress(dec, NULL, NULL), SDV_OK);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, &mesh, NULL, NULL), SDV_OK);
+    CHECK(mesh_ok(mesh));
+    sdv_mesh_free(mesh);
+    sdv_decoder_free(dec);
+    sdv_buffer_free(buf);
+}
+
+/* Issue 22: decode memory is known and limited before anything is decoded. */
+static void test_memory_limit(const uint8_t *file, size_t size, const sdv_info *info) {
+    sdv_decoder *dec = NULL;
+    sdv_mesh *mesh = NULL;
+    uint64_t bytes = 0;
+    uint64_t samples = (uint64_t)info->grid.dims[0] * info->grid.dims[1] * info->grid.dims[2];
+    CHECK_STATUS(sdv_decoder_new(SDV_ABI_VERSION, &dec), SDV_OK);
+    CHECK_STATUS(sdv_decoder_memory(dec, 0, &bytes), SDV_NEED_MORE);
+    CHECK_STATUS(sdv_decoder_set_memory_limit(dec, 1000), SDV_OK);
+    CHECK_STATUS(sdv_decoder_append(dec, file, size), SDV_ERR_TOO_LARGE);
+    CHECK(error_mentions("limit"));
+    CHECK_STATUS(sdv_decoder_set_memory_limit(dec, 0), SDV_OK);
+    CHECK_STATUS(sdv_decoder_append(dec, file, size), SDV_OK);
+    CHECK_STATUS(sdv_decoder_memory(dec, 0, &bytes), SDV_OK);
+    CHECK(bytes == 32 * samples);
+    CHECK_STATUS(sdv_decoder_memory(dec, info->levels + 1, &bytes), SDV_ERR_INVALID);
+    CHECK_STATUS(sdv_decoder_set_memory_limit(dec, bytes - 1), SDV_ERR_TOO_LARGE);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, &mesh, NULL, NULL),
+                 SDV_ERR_TOO_LARGE);
+    CHECK(mesh == NULL);
+    CHECK_STATUS(sdv_decoder_set_memory_limit(dec, bytes), SDV_OK);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, &mesh, NULL, NULL), SDV_OK);
+    sdv_mesh_free(mesh);
+    sdv_decoder_free(dec);
+}
+
+/* Issue 22: decoding into the caller's buffer, sized from the level's grid. */
+static void test_decode_into(sdv_decoder *dec, const sdv_info *info, const sdv_volume *full) {
+    sdv_grid g;
+    sdv_decode_stats st;
+    sdv_volume *coarse = NULL;
+    size_t n, i, same = 0;
+    float *buf;
+    const float *want = sdv_volume_samples(full);
+    CHECK_STATUS(sdv_decoder_level_grid(dec, 0, &g), SDV_OK);
+    CHECK(memcmp(&g, &info->grid, sizeof g) == 0);
+    n = g.dims[0] * g.dims[1] * g.dims[2];
+    buf = (float *)malloc(n * sizeof *buf);
+    if (buf == NULL) {
+        return;
+    }
+    CHECK_STATUS(sdv_decoder_decode_volume_into(dec, SDV_BUDGET_ALL, 0, 0, buf, n - 1, &st),
+                 SDV_ERR_INVALID);
+    CHECK(error_mentions("capacity"));
+    CHECK_STATUS(sdv_decoder_decode_volume_into(dec, SDV_BUDGET_ALL, 0, 0, NULL, n, &st),
+                 SDV_ERR_NULL);
+    CHECK_STATUS(sdv_decoder_decode_volume_into(dec, SDV_BUDGET_ALL, 0, 0, buf, n, &st),
+                 SDV_OK);
+    for (i = 0; i < n; i++) {
+        same += buf[i] == want[i];
+    }
+    CHECK(same == n && st.complete == 1);
+    CHECK_STATUS(sdv_decoder_level_grid(dec, 1, &g), SDV_OK);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 1, NULL, &coarse, &st), SDV_OK);
+    CHECK(memcmp(&g, &st.grid, sizeof g) == 0);
+    CHECK(g.origin[0] == info->grid.origin[0] && g.cell == 2.0 * info->grid.cell);
+    CHECK_STATUS(sdv_decoder_level_grid(dec, info->levels + 1, &g), SDV_ERR_INVALID);
+    sdv_volume_free(coarse);
+    free(buf);
+}
+
+/* Issue 22: a mesh read from memory is the mesh read from its file. */
+static void test_read_memory(const char *path, const sdv_mesh *input) {
+    FILE *f = fopen(path, "rb");
+    long len;
+    uint8_t *bytes;
+    sdv_mesh *m = (sdv_mesh *)1;
+    if (f == NULL) {
+        CHECK(f != NULL);
+        return;
+    }
+    fseek(f, 0, SEEK_END);
+    len = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    bytes = (uint8_t *)malloc((size_t)len);
+    if (bytes == NULL || fread(bytes, 1, (size_t)len, f) != (size_t)len) {
+        CHECK(0);
+        fclose(f);
+        free(bytes);
+        return;
+    }
+    fclose(f);
+    CHECK_STATUS(sdv_mesh_read_memory(SDV_ABI_VERSION, bytes, (size_t)len, "PLY", &m), SDV_OK);
+    CHECK(sdv_mesh_vertex_count(m) == sdv_mesh_vertex_count(input));
+    CHECK(sdv_mesh_triangle_count(m) == sdv_mesh_triangle_count(input));
+    CHECK(memcmp(sdv_mesh_positions(m), sdv_mesh_positions(input),
+                 12 * sdv_mesh_vertex_count(m)) == 0);
+    sdv_mesh_free(m);
+    CHECK_STATUS(sdv_mesh_read_memory(SDV_ABI_VERSION, bytes, (size_t)len, "xyz", &m),
+                 SDV_ERR_NOT_SUPPORTED);
+    CHECK(m == NULL);
+    CHECK_STATUS(sdv_mesh_read_memory(SDV_ABI_VERSION, bytes, (size_t)len, NULL, &m),
+                 SDV_ERR_NULL);
+    CHECK_STATUS(sdv_mesh_read_memory(SDV_ABI_VERSION, bytes, (size_t)len / 2, "ply", &m),
+                 SDV_ERR_INVALID);
+    CHECK_STATUS(sdv_mesh_read_memory(SDV_ABI_VERSION, bytes, (size_t)len, "obj", &m),
+                 SDV_ERR_INVALID);
+    free(bytes);
+}
+
+/* Issue 22: the grid and memory of an encode, before any work. */
+static void test_memory_estimate(const sdv_mesh *input) {
+    double lo[3] = {1e30, 1e30, 1e30}, hi[3] = {-1e30, -1e30, -1e30};
+    const float *p = sdv_mesh_positions(input);
+    size_t i, nv = sdv_mesh_vertex_count(input);
+    sdv_encode_options opts;
+    uint64_t bytes = 0, avail = 0;
+    sdv_grid g;
+    for (i = 0; i < 3 * nv; i++) {
+        lo[i % 3] = p[i] < lo[i % 3] ? p[i] : lo[i % 3];
+        hi[i % 3] = p[i] > hi[i % 3] ? p[i] : hi[i % 3];
+    }
+    CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, &opts), SDV_OK);
+    opts.resolution = 40;
+    CHECK_STATUS(sdv_encode_memory_estimate(SDV_ABI_VERSION, lo, hi, &opts, &bytes, &avail, &g),
+                 SDV_OK);
+    CHECK(g.dims[0] <= 40 && g.dims[1] <= 40 && g.dims[2] <= 40);
+    CHECK(g.dims[0] == 40 || g.dims[1] == 40 || g.dims[2] == 40);
+    CHECK(bytes == 32 * (uint64_t)(g.dims[0] * g.dims[1] * g.dims[2]));
+    CHECK(avail > bytes);
+    /* 1200^3 samples fit the format but not this machine. */
+    opts.resolution = 1200;
+    CHECK_STATUS(sdv_encode_memory_estimate(SDV_ABI_VERSION, lo, hi, &opts, &bytes, &avail, &g),
+                 SDV_ERR_TOO_LARGE);
+    CHECK(error_mentions("MiB") && bytes > avail);
+    opts.resolution = 40;
+    hi[0] = lo[0] - 1.0;
+    CHECK_STATUS(sdv_encode_memory_estimate(SDV_ABI_VERSION, lo, hi, &opts, NULL, NULL, NULL),
+                 SDV_ERR_INVALID);
+    CHECK_STATUS(sdv_encode_memory_estimate(SDV_ABI_VERSION, NULL, hi, &opts, NULL, NULL, NULL),
+                 SDV_ERR_NULL);
+}
+
+/* Issue 22: quality targets, the up axis, and the 1.1 options checked. */
+static void test_targets_and_up(const sdv_mesh *input) {
+    sdv_encode_options opts;
+    sdv_buffer *buf = NULL, *whole = NULL;
+    sdv_decoder *dec = NULL;
+    sdv_info info;
+    const float *p = sdv_mesh_positions(input);
+    const uint32_t *t = sdv_mesh_indices(input);
+    size_t nv = sdv_mesh_vertex_count(input), nt = sdv_mesh_triangle_count(input);
+
+    CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, &opts), SDV_OK);
+    CHECK(opts.sign == SDV_SIGN_AUTO && opts.up_axis == SDV_UP_UNKNOWN);
+    CHECK(opts.target_psnr == 0.0 && opts.target_error == 0.0 && opts.progress == NULL);
+    opts.resolution = 32;
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &whole), SDV_OK);
+    opts.target_error = 0.01; /* 40 dB */
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &buf), SDV_OK);
+    CHECK(sdv_buffer_size(buf) < sdv_buffer_size(whole));
+    sdv_buffer_free(buf);
+    buf = NULL;
+    opts.target_psnr = 40.0;
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &buf), SDV_ERR_INVALID);
+    CHECK(error_mentions("target_psnr"));
+    opts.target_error = 0.0;
+    opts.max_bytes = 5000;
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &buf), SDV_ERR_INVALID);
+    CHECK(error_mentions("max_bytes"));
+    opts.max_bytes = 0;
+    opts.target_psnr = 0.0;
+    opts.target_error = 2.0;
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &buf), SDV_ERR_INVALID);
+    opts.target_error = 0.0;
+    opts.up_axis = 7;
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &buf), SDV_ERR_INVALID);
+    CHECK(error_mentions("up_axis"));
+    opts.up_axis = SDV_UP_POS_Z;
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, p, nv, t, nt, &opts, &buf), SDV_OK);
+    CHECK_STATUS(sdv_decoder_open(SDV_ABI_VERSION, sdv_buffer_data(buf), sdv_buffer_size(buf),
+                                  &dec),
+                 SDV_OK);
+    CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_OK);
+    CHECK(info.up_axis == SDV_UP_POS_Z);
+    sdv_decoder_free(dec);
+    sdv_buffer_free(buf);
+    sdv_buffer_free(whole);
+}
+
+/* Issue 22: a program built against ABI 1.0 has shorter structs; the library neither reads
+ * nor writes past them. */
+static void test_abi_1_0(const sdv_mesh *input) {
+    const uint32_t v10 = SDV_ABI_VERSION & ~0xffu;
+    sdv_encode_options opts;
+    sdv_info info;
+    sdv_buffer *buf = NULL;
+    sdv_decoder *dec = NULL;
+    const unsigned char *o = (const unsigned char *)&opts, *in = (const unsigned char *)&info;
+    size_t i, opts_1_0 = offsetof(sdv_encode_options, up_axis);
+    size_t info_1_0 = offsetof(sdv_info, up_axis), touched = 0;
+
+    memset(&opts, 0xAB, sizeof opts); /* 1.1 fields: garbage a 1.0 caller never set */
+    CHECK_STATUS(sdv_encode_options_init(v10, &opts), SDV_OK);
+    for (i = opts_1_0; i < sizeof opts; i++) {
+        touched += o[i] != 0xAB;
+    }
+    CHECK(touched == 0 && opts.resolution == 128 && opts.sign == SDV_SIGN_AUTO);
+    opts.resolution = 24;
+    /* The garbage progress pointer and targets are not read. */
+    CHECK_STATUS(sdv_encode(v10, sdv_mesh_positions(input), sdv_mesh_vertex_count(input),
+                            sdv_mesh_indices(input), sdv_mesh_triangle_count(input), &opts,
+                            &buf),
+                 SDV_OK);
+    CHECK_STATUS(sdv_decoder_new(v10, &dec), SDV_OK);
+    CHECK_STATUS(sdv_decoder_append(dec, sdv_buffer_data(buf), sdv_buffer_size(buf)), SDV_OK);
+    memset(&info, 0xAB, sizeof info);
+    CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_OK);
+    touched = 0;
+    for (i = info_1_0; i < info_1_0 + sizeof info.up_axis; i++) {
+        touched += in[i] != 0xAB;
+    }
+    CHECK(touched == 0 && info.complete == 1);
+    sdv_decoder_free(dec);
+    sdv_buffer_free(buf);
+}
+
 int main(int argc, char **argv) {
     sdv_mesh *input = NULL, *decoded = NULL;
     sdv_encode_options opts;
@@ -437,6 +826,7 @@ int main(int argc, char **argv) {
     }
     test_versions();
     test_null_arguments();
+    test_nonfinite_samples();
 
     CHECK_STATUS(sdv_mesh_read_file(SDV_ABI_VERSION, argv[1], &input), SDV_OK);
     if (input == NULL) {
@@ -445,9 +835,14 @@ int main(int argc, char **argv) {
     printf("%s: %u vertices, %u triangles\n", argv[1],
            (unsigned)sdv_mesh_vertex_count(input), (unsigned)sdv_mesh_triangle_count(input));
     test_bad_options(input);
+    test_read_memory(argv[1], input);
+    test_memory_estimate(input);
+    test_progress(input);
+    test_targets_and_up(input);
+    test_abi_1_0(input);
 
     CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, &opts), SDV_OK);
-    CHECK(opts.resolution == 128 && opts.sign == SDV_SIGN_PSEUDONORMAL);
+    CHECK(opts.resolution == 128 && opts.sign == SDV_SIGN_AUTO);
     opts.resolution = 40;
     CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, sdv_mesh_positions(input),
                             sdv_mesh_vertex_count(input), sdv_mesh_indices(input),
@@ -478,8 +873,12 @@ int main(int argc, char **argv) {
         test_budgets(dec, &info, full);
         test_incremental(file, size, info.header_bytes, full);
         test_volume_roundtrip(full, argv[2], decoded);
+        test_decode_into(dec, &info, full);
     }
     test_corrupt(file, size, info.header_bytes);
+    test_bytes_used(file, size, &info);
+    test_header_length(file, info.header_bytes);
+    test_memory_limit(file, size, &info);
 
     /* A size-limited file is a prefix of the full one, cut at a pass or byte. */
     {

@@ -45,9 +45,8 @@ fn read_unguarded(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Mesh>
         }
     }
     let doc = ::gltf::Document::from_json(json).map_err(invalid)?;
-    let buffers = ::gltf::import_buffers(&doc, base, g.blob)
-        .map_err(|e| Error::invalid(format!("{name}: glTF buffer: {e}")))?;
-    let data: Vec<&[u8]> = buffers.iter().map(|d| d.0.as_slice()).collect();
+    let buffers = load_buffers(name, &doc, base, g.blob)?;
+    let data: Vec<&[u8]> = buffers.iter().map(|d| d.as_slice()).collect();
 
     let scenes: Vec<::gltf::Scene> = match doc.default_scene() {
         Some(s) => vec![s],
@@ -93,6 +92,88 @@ fn mul(a: &Matrix, b: &Matrix) -> Matrix {
     std::array::from_fn(|col| {
         std::array::from_fn(|row| (0..4).map(|k| a[k][row] * b[col][k]).sum())
     })
+}
+
+/// The bytes of every buffer (glTF 2.0 section 3.6.1): GLB's binary chunk, a base64 `data:`
+/// URI, or a file named by a relative URI beside the document (`base`); each at least as long
+/// as it declares. (The gltf crate's own loader needs its `import` feature, which brings in an
+/// image decoder that meshes never use.)
+fn load_buffers(
+    name: &str,
+    doc: &::gltf::Document,
+    base: Option<&Path>,
+    mut blob: Option<Vec<u8>>,
+) -> Result<Vec<Vec<u8>>> {
+    let mut out = Vec::new();
+    for b in doc.buffers() {
+        let i = b.index();
+        let bad = |what: String| Error::invalid(format!("{name}: glTF buffer {i}: {what}"));
+        let data = match b.source() {
+            ::gltf::buffer::Source::Bin => blob
+                .take()
+                .ok_or_else(|| bad("refers to a GLB binary chunk the file does not have".into()))?,
+            ::gltf::buffer::Source::Uri(uri) => match uri.strip_prefix("data:") {
+                Some(rest) => {
+                    let (_, text) = rest
+                        .split_once(";base64,")
+                        .ok_or_else(|| bad("a data URI that is not base64".into()))?;
+                    base64(text).ok_or_else(|| bad("malformed base64 data".into()))?
+                }
+                None => {
+                    let path = match base {
+                        Some(dir) if !uri.contains(':') && !uri.starts_with('/') => {
+                            dir.join(uri.replace("%20", " "))
+                        }
+                        Some(_) => return Err(bad(format!("URI '{uri}' is not a relative path"))),
+                        None => {
+                            return Err(bad(format!(
+                                "refers to the file '{uri}', which is not available when \
+                                 reading from memory"
+                            )))
+                        }
+                    };
+                    std::fs::read(&path).map_err(|e| Error::io(&path, e))?
+                }
+            },
+        };
+        if data.len() < b.length() {
+            return Err(bad(format!(
+                "has {} bytes but declares {}",
+                data.len(),
+                b.length()
+            )));
+        }
+        out.push(data);
+    }
+    Ok(out)
+}
+
+/// Standard base64 (RFC 4648 section 4), padding optional; `None` for any other byte.
+fn base64(text: &str) -> Option<Vec<u8>> {
+    let value = |c: u8| -> Option<u32> {
+        Some(match c {
+            b'A'..=b'Z' => c - b'A',
+            b'a'..=b'z' => c - b'a' + 26,
+            b'0'..=b'9' => c - b'0' + 52,
+            b'+' => 62,
+            b'/' => 63,
+            _ => return None,
+        } as u32)
+    };
+    let text = text.trim_end_matches('=').as_bytes();
+    let mut out = Vec::with_capacity(text.len() / 4 * 3 + 3);
+    for group in text.chunks(4) {
+        if group.len() == 1 {
+            return None;
+        }
+        let mut n = 0u32;
+        for (k, &c) in group.iter().enumerate() {
+            n |= value(c)? << (18 - 6 * k);
+        }
+        let bytes = n.to_be_bytes();
+        out.extend_from_slice(&bytes[1..group.len()]);
+    }
+    Some(out)
 }
 
 /// Checks that an accessor's elements lie inside its buffer view and buffer, so that reading
@@ -256,6 +337,18 @@ fn det3(m: &Matrix) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn base64_decodes_with_and_without_padding() {
+        assert_eq!(base64("").unwrap(), b"");
+        assert_eq!(base64("TWFu").unwrap(), b"Man");
+        assert_eq!(base64("TWE=").unwrap(), b"Ma");
+        assert_eq!(base64("TQ==").unwrap(), b"M");
+        assert_eq!(base64("TQ").unwrap(), b"M");
+        assert_eq!(base64("AP/+").unwrap(), [0, 255, 254]);
+        assert!(base64("T").is_none());
+        assert!(base64("TW!u").is_none());
+    }
 
     /// A GLB whose buffer holds one triangle (3 float VEC3) and its indices (3 x u16).
     fn glb(nodes: serde_json::Value, scenes: serde_json::Value, scene: Option<u32>) -> Vec<u8> {

@@ -92,6 +92,7 @@ impl Mesh {
     }
 }
 
+#[cfg(feature = "gltf")]
 mod gltf;
 mod obj;
 mod off;
@@ -280,7 +281,15 @@ fn read_impl(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Mesh> {
         "ply" => ply::read(name, bytes)?,
         "off" => off::read(name, bytes)?,
         "stl" => stl::read(name, bytes)?,
+        #[cfg(feature = "gltf")]
         "gltf" | "glb" => gltf::read(name, bytes, base)?,
+        #[cfg(not(feature = "gltf"))]
+        "gltf" | "glb" => {
+            let _ = base;
+            return Err(Error::NotSupported(format!(
+                "{name}: this build of libsdv reads no glTF (its `gltf` feature is off)"
+            )));
+        }
         _ => return Err(unknown_extension(name, &ext)),
     };
     mesh.validate(name)?;
