@@ -9,6 +9,8 @@
 #                                library, `pkg-config --static --libs sdv` the static one)
 # Both libraries are stripped; with SDV_DEBUG_DIR=DIR the shared library's debug information
 # is kept in DIR/libsdv.so.A.B.P.debug (found by gdb through its .gnu_debuglink).
+# SDV_NO_GLTF=1 leaves glTF/GLB mesh reading out (9 crates fewer: about half the build time;
+# those files are then SDV_ERR_NOT_SUPPORTED).
 # Usage: ffi/install.sh [PREFIX] [BUILT_DIR]   (PREFIX defaults to /usr/local; BUILT_DIR, a
 # directory holding an already built libsdv.a, skips the cargo build).
 set -euo pipefail
@@ -17,7 +19,9 @@ prefix="${1:-/usr/local}"
 built="${2:-}"
 if [ -z "$built" ]; then
     # The static library alone: the shared one is linked from it below.
-    (cd "$here/.." && cargo rustc --release -p sdv-ffi --lib --crate-type staticlib)
+    features=()
+    if [ -n "${SDV_NO_GLTF:-}" ]; then features=(--no-default-features); fi
+    (cd "$here/.." && cargo rustc --release -p sdv-ffi --lib --crate-type staticlib "${features[@]}")
     built="${CARGO_TARGET_DIR:-$here/../target}/release"
 fi
 abi="$(sed -n 's/^pub const SDV_ABI_VERSION: u32 = 0x\([0-9a-fA-F]*\);/\1/p' "$here/src/lib.rs")"

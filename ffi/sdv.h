@@ -22,12 +22,14 @@
  *
  * Volumes. A volume's samples are signed distances to the surface, in the units of the
  * encoded mesh (the grid's origin and cell are in those units too), negative inside and
- * positive outside; the surface is their zero isosurface. They are true distances within
- * about 2 cells of the surface and bounded there by the quantisation; farther out they still
- * have the right sign and grow away from the surface, but thresholding (paper V.B) zeroes the
- * detail that only shapes them there, so read them as distances only near the surface. A
- * volume decoded at level l has cell `cell * 2^l` and the same origin as level 0: its sample
- * (i, j, k) sits where level 0's sample (2^l i, 2^l j, 2^l k) does.
+ * positive outside; the surface is their zero isosurface. A whole file's samples are true
+ * distances within about one cell of the surface (to a few hundredths of a cell, the
+ * quantisation step); farther out the thresholding (paper V.B) has dropped the detail that
+ * only shapes the far field, and the error grows by about 0.15 cells per cell of distance
+ * (a sphere at 16 cells per radius: 0.3 cells at 2-3 cells out, 1 cell at 7-8), the sign
+ * staying right. A prefix's samples are coarser approximations of the same. A volume decoded
+ * at level l has cell `cell * 2^l` and the same origin as level 0: its sample (i, j, k) sits
+ * where level 0's sample (2^l i, 2^l j, 2^l k) does.
  *
  * Passes. The payload codes the wavelet coefficients bit plane by bit plane, most significant
  * first; each plane takes two coding passes (a sorting pass finds the coefficients that become

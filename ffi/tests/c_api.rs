@@ -277,7 +277,12 @@ fn c_programs_pass_under_valgrind() {
                     } else {
                         Command::new(bin)
                     };
-                    run(cmd.arg(mesh).arg(&dir))
+                    cmd.arg(mesh).arg(&dir);
+                    // The quality-target test once (it takes minutes under valgrind).
+                    if !bin.ends_with("c_shared") {
+                        cmd.arg("quick");
+                    }
+                    run(&mut cmd)
                 })
             })
             .collect();

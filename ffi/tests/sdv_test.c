@@ -1,6 +1,7 @@
 /* The C ABI from a C (and C++) program: encode a real mesh, decode it at several budgets,
  * feed it byte by byte through the incremental decoder, and check the error paths.
- * Usage: sdv_test MESH.ply SCRATCH_DIR. Compiled by tests/c_api.rs with
+ * Usage: sdv_test MESH.ply SCRATCH_DIR [quick] (quick: without the slow quality-target test).
+ * Compiled by tests/c_api.rs with
  * -std=c99 -Wall -Wextra -Werror -pedantic (and as C++), run under valgrind. */
 #include "sdv.h"
 
@@ -820,8 +821,8 @@ int main(int argc, char **argv) {
     const uint8_t *file;
     size_t size;
 
-    if (argc != 3) {
-        fprintf(stderr, "usage: %s MESH SCRATCH_DIR\n", argv[0]);
+    if (argc != 3 && !(argc == 4 && strcmp(argv[3], "quick") == 0)) {
+        fprintf(stderr, "usage: %s MESH SCRATCH_DIR [quick]\n", argv[0]);
         return 2;
     }
     test_versions();
@@ -838,7 +839,9 @@ int main(int argc, char **argv) {
     test_read_memory(argv[1], input);
     test_memory_estimate(input);
     test_progress(input);
-    test_targets_and_up(input);
+    if (argc == 3) { /* a quality target measures a dozen surfaces: seconds, minutes in valgrind */
+        test_targets_and_up(input);
+    }
     test_abi_1_0(input);
 
     CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, &opts), SDV_OK);
