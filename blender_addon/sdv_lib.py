@@ -33,17 +33,15 @@ SIGN_PAPER = 1
 SIGN_AUTO = 2
 SIGN_WINDING = 3
 SIGN_UNSIGNED = 4
+SIGN_VOLUME = 5  # sdv_info.sign: encoded from a volume with its own signs
+SIGN_OTHER = 6  # sdv_info.sign: a rule this library does not know
 
 # SDV_UP_ values (sdv_encode_options.up_axis, sdv_info.up_axis): 0 not recorded.
 UP_UNKNOWN = 0
 UP_AXES = ("", "X", "Y", "Z", "-X", "-Y", "-Z")  # index = code, as in bpy_extras axis names
 
-# HEAD `sign_method` (spec/SDV.md §5): the byte at file offset 75 (8-byte signature, 8-byte
-# chunk framing, then HEAD offset 59). The C ABI does not report it; an unsigned file's surface
-# is a level set above 0, which sdv_decoder_decode's zero isosurface does not give.
-_SIGN_METHOD_OFFSET = 8 + 8 + 59
-HEAD_SIGN_UNSIGNED = 3
-# The level set an unsigned file is drawn at, in cells of the decoded grid (as `sdv decode`).
+# The level set an unsigned file's surface is, in cells of the decoded grid: what
+# sdv_decoder_decode returns for it (sdv_info.sign == SIGN_UNSIGNED), as `sdv decode` does.
 UNSIGNED_ISO_CELLS = 0.5
 
 # SDV_STAGE_ values, for progress texts.
@@ -148,6 +146,7 @@ class _Info(ctypes.Structure):
         ("complete", ctypes.c_int32),
         # ABI 1.1
         ("up_axis", ctypes.c_uint32),
+        ("sign", ctypes.c_uint32),
     ]
 
 
@@ -162,7 +161,7 @@ class _Stats(ctypes.Structure):
 
 @dataclass(frozen=True)
 class FileInfo:
-    """What a .sdv header says (sdv_info, and HEAD's sign method)."""
+    """What a .sdv header says (sdv_info)."""
 
     dims: tuple
     origin: tuple
@@ -173,11 +172,11 @@ class FileInfo:
     file_bytes: int
     bytes_present: int
     up_axis: int  # an SDV_UP_ code; 0 when the file records none
-    sign_method: int  # HEAD sign_method; HEAD_SIGN_UNSIGNED for an unsigned sheet
+    sign: int  # the SIGN_ rule the file was encoded with (sdv_info.sign)
 
     @property
     def unsigned(self):
-        return self.sign_method == HEAD_SIGN_UNSIGNED
+        return self.sign == SIGN_UNSIGNED
 
     @property
     def up_name(self):
@@ -286,8 +285,6 @@ def _bind(lib):
             c.c_int,
         ),
         "sdv_decoder_free": ([c.c_void_p], None),
-        "sdv_volume_extract_mesh": ([c.c_void_p, c.c_float, p(c.c_void_p)], c.c_int),
-        "sdv_volume_free": ([c.c_void_p], None),
         "sdv_mesh_vertex_count": ([c.c_void_p], c.c_size_t),
         "sdv_mesh_triangle_count": ([c.c_void_p], c.c_size_t),
         "sdv_mesh_positions": ([c.c_void_p], c.c_void_p),
@@ -364,7 +361,7 @@ def _open(lib, data):
     return dec
 
 
-def _info(lib, dec, data):
+def _info(lib, dec):
     info = _Info()
     _check(lib, lib.sdv_decoder_info(dec, ctypes.byref(info)), "read header")
     g = info.grid
@@ -378,7 +375,7 @@ def _info(lib, dec, data):
         file_bytes=info.file_bytes,
         bytes_present=info.bytes_present,
         up_axis=info.up_axis,
-        sign_method=data[_SIGN_METHOD_OFFSET] if len(data) > _SIGN_METHOD_OFFSET else 0,
+        sign=info.sign,
     )
 
 
@@ -387,7 +384,7 @@ def read_info(data):
     lib = load()
     dec = _open(lib, data)
     try:
-        return _info(lib, dec, data)
+        return _info(lib, dec)
     finally:
         lib.sdv_decoder_free(dec)
 
@@ -417,13 +414,13 @@ def _mesh_arrays(lib, mesh):
 
 def decode(data, budget_bytes=None, level=0, progress=None):
     """Decodes the first `budget_bytes` bytes of a .sdv file (all when None) at resolution
-    `level` (0 = full). An unsigned file's surface is its level set at half a cell (as `sdv
-    decode` draws it). Returns (Surface, FileInfo)."""
+    `level` (0 = full). An unsigned file's surface is its level set at half a cell (the C
+    ABI's, as `sdv decode` draws it). Returns (Surface, FileInfo)."""
     lib = load()
     dec = _open(lib, data)
-    mesh, volume = ctypes.c_void_p(), ctypes.c_void_p()
+    mesh = ctypes.c_void_p()
     try:
-        info = _info(lib, dec, data)
+        info = _info(lib, dec)
         if budget_bytes is None or budget_bytes >= info.file_bytes:
             budget, amount = _BUDGET_ALL, 0
         else:
@@ -431,16 +428,11 @@ def decode(data, budget_bytes=None, level=0, progress=None):
         if progress is not None:
             _check(lib, lib.sdv_decoder_set_progress(dec, progress.c_callback, None), "progress")
         stats = _Stats()
-        want_mesh = None if info.unsigned else ctypes.byref(mesh)
-        want_volume = ctypes.byref(volume) if info.unsigned else None
         status = lib.sdv_decoder_decode(
-            dec, budget, amount, level, want_mesh, want_volume, ctypes.byref(stats)
+            dec, budget, amount, level, ctypes.byref(mesh), None, ctypes.byref(stats)
         )
         _check(lib, status, "decode")
-        iso = 0.0
-        if info.unsigned:
-            iso = UNSIGNED_ISO_CELLS * stats.grid.cell
-            _check(lib, lib.sdv_volume_extract_mesh(volume, iso, ctypes.byref(mesh)), "surface")
+        iso = UNSIGNED_ISO_CELLS * stats.grid.cell if info.unsigned else 0.0
         pos, idx = _mesh_arrays(lib, mesh)
         surface = Surface(
             positions=pos,
@@ -455,7 +447,6 @@ def decode(data, budget_bytes=None, level=0, progress=None):
         return surface, info
     finally:
         lib.sdv_mesh_free(mesh)
-        lib.sdv_volume_free(volume)
         lib.sdv_decoder_free(dec)
 
 

@@ -126,6 +126,17 @@ extern "C" {
 #define SDV_SIGN_UNSIGNED 4
 
 /**
+ * `sdv_info.sign` (ABI 1.1): the file was encoded from a volume with its own signs (a scalar
+ * field's isosurface, or `sdv_encode_volume`).
+ */
+#define SDV_SIGN_VOLUME 5
+
+/**
+ * `sdv_info.sign` (ABI 1.1): the file records a sign rule this library does not know.
+ */
+#define SDV_SIGN_OTHER 6
+
+/**
  * `sdv_encode_options.entropy`: adaptive binary arithmetic coding (the default).
  */
 #define SDV_ENTROPY_ARITHMETIC 0
@@ -372,6 +383,13 @@ typedef struct sdv_info {
    * (1.1) The up direction the file records (`SDV_UP_` values), `SDV_UP_UNKNOWN` if none.
    */
   uint32_t up_axis;
+  /**
+   * (1.1) The sign rule the file was encoded with (HEAD `sign_method`): an `SDV_SIGN_`
+   * value, never `SDV_SIGN_AUTO` (the rule auto chose is recorded). For
+   * `SDV_SIGN_UNSIGNED` files the surface `sdv_decoder_decode` returns is the level set at
+   * half a cell of the decoded grid, a shell around the sheet.
+   */
+  uint32_t sign;
 } sdv_info;
 
 /**
@@ -702,6 +720,8 @@ sdv_status sdv_decoder_set_progress(struct sdv_decoder *dec, sdv_progress_fn fn,
  * Any prefix decodes: bytes or passes beyond those present are simply not used, and the
  * payload's checksum can only be verified once the whole file is present. The mesh is in the
  * units of the encoded mesh; it may have no triangles when very few payload bytes are used.
+ * It is the zero set, or for an unsigned file (`sdv_info.sign` is `SDV_SIGN_UNSIGNED`) the
+ * level set at half a cell of the decoded grid: a closed shell around the sheet.
  * What a prefix leaves unknown is estimated from the smoothness of the distance (spec/SDV.md
  * §13.8a); a whole file decodes exactly. The mesh's vertices sit slightly off the zero set,
  * so that its flat triangles straddle the curved surface instead of lying on its concave side.
@@ -709,7 +729,7 @@ sdv_status sdv_decoder_set_progress(struct sdv_decoder *dec, sdv_progress_fn fn,
  * `budget` is `SDV_ERR_INVALID`; a decode beyond the memory limit `SDV_ERR_TOO_LARGE`; a
  * cancel from the progress callback `SDV_ERR_CANCELLED`.
  *
- * Outputs, each optional (NULL when not wanted): `*mesh`, the zero isosurface as a new mesh;
+ * Outputs, each optional (NULL when not wanted): `*mesh`, that surface as a new mesh;
  * `*volume`, the distance volume as a new volume; `*stats`, what the decode used. The mesh
  * and volume are the caller's to free; on any status but `SDV_OK` they are set to NULL.
  * Before the header is complete this returns `SDV_NEED_MORE` and outputs nothing.
@@ -767,7 +787,8 @@ const float *sdv_volume_samples(const struct sdv_volume *volume);
 
 /**
  * The `iso` isosurface of the volume (below `iso` is inside) as a new mesh in `*out`, to free
- * with `sdv_mesh_free`; `iso` 0 gives the surface `sdv_decoder_decode` returns.
+ * with `sdv_mesh_free`; `iso` 0 gives the surface `sdv_decoder_decode` returns for a signed
+ * file, and half the volume's cell for an unsigned one (`sdv_info.sign`).
  */
 sdv_status sdv_volume_extract_mesh(const struct sdv_volume *volume,
                                    float iso,

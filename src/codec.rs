@@ -442,6 +442,16 @@ impl Decoder {
     pub fn up(&self) -> Option<UpAxis> {
         self.read.file.header.up
     }
+    /// The level set that is the file's surface, on a decoded grid of cell `h`: 0 for signed
+    /// files, half a cell for unsigned ones (spec §5 `sign_method` 3: a sheet has no inside,
+    /// so its surface is a shell around it).
+    pub fn surface_iso(&self, h: f64) -> f32 {
+        if self.header().sign_method == header::SIGN_UNSIGNED {
+            (0.5 * h) as f32
+        } else {
+            0.0
+        }
+    }
     pub fn layout(&self) -> &Layout {
         &self.layout
     }

@@ -15,7 +15,7 @@ mod threads;
 use libsdv::codec::{self, Budget, Decoder, EncodeOptions, Limits, DECODE_BYTES_PER_SAMPLE};
 use libsdv::coder::Entropy;
 use libsdv::distance::Signing;
-use libsdv::format::header::UpAxis;
+use libsdv::format::header::{self, UpAxis};
 use libsdv::progress::{Progress, Reporter, Stage};
 use libsdv::volume::Sizing;
 use libsdv::{Error, Grid, Mesh, Volume};
@@ -57,6 +57,11 @@ pub const SDV_SIGN_WINDING: u32 = 3;
 /// `sdv_encode_options.sign` (ABI 1.1): unsigned distances, for a sheet with no inside (a
 /// plane, a cloth): the decoded surface is a thin closed shell around it.
 pub const SDV_SIGN_UNSIGNED: u32 = 4;
+/// `sdv_info.sign` (ABI 1.1): the file was encoded from a volume with its own signs (a scalar
+/// field's isosurface, or `sdv_encode_volume`).
+pub const SDV_SIGN_VOLUME: u32 = 5;
+/// `sdv_info.sign` (ABI 1.1): the file records a sign rule this library does not know.
+pub const SDV_SIGN_OTHER: u32 = 6;
 /// `sdv_encode_options.entropy`: adaptive binary arithmetic coding (the default).
 pub const SDV_ENTROPY_ARITHMETIC: u32 = 0;
 /// `sdv_encode_options.entropy`: raw decision bits, deflated (for comparison).
@@ -245,6 +250,11 @@ pub struct sdv_info {
     pub complete: i32,
     /// (1.1) The up direction the file records (`SDV_UP_` values), `SDV_UP_UNKNOWN` if none.
     pub up_axis: u32,
+    /// (1.1) The sign rule the file was encoded with (HEAD `sign_method`): an `SDV_SIGN_`
+    /// value, never `SDV_SIGN_AUTO` (the rule auto chose is recorded). For
+    /// `SDV_SIGN_UNSIGNED` files the surface `sdv_decoder_decode` returns is the level set at
+    /// half a cell of the decoded grid, a shell around the sheet.
+    pub sign: u32,
 }
 
 /// What one decode used.
@@ -554,6 +564,18 @@ fn with_progress<T>(
             }
             Ok(out?)
         }
+    }
+}
+
+/// The `SDV_SIGN_` value of a HEAD `sign_method` byte (spec §5).
+fn sign_code(method: u8) -> u32 {
+    match method {
+        header::SIGN_PAPER => SDV_SIGN_PAPER,
+        header::SIGN_PSEUDONORMAL => SDV_SIGN_PSEUDONORMAL,
+        header::SIGN_WINDING => SDV_SIGN_WINDING,
+        header::SIGN_UNSIGNED => SDV_SIGN_UNSIGNED,
+        header::SIGN_SCALAR => SDV_SIGN_VOLUME,
+        _ => SDV_SIGN_OTHER,
     }
 }
 
@@ -1457,6 +1479,7 @@ pub unsafe extern "C" fn sdv_decoder_info(
         out.file_bytes = file_bytes;
         out.complete = i32::from(!d.truncated());
         out.up_axis = up_code(d.up());
+        out.sign = sign_code(d.header().sign_method);
         write_prefix(info, &out, len);
         Ok(SDV_OK)
     })
@@ -1593,7 +1616,8 @@ fn decode_one(
             let mesh = if want_mesh {
                 let s = p.part(split, 1.0);
                 s.report(Stage::Surface, 0.0)?;
-                let m = libsdv::surface::try_extract_mesh_at(&decoded.volume, 0.0)?;
+                let iso = d.surface_iso(decoded.volume.grid.h);
+                let m = libsdv::surface::try_extract_mesh_at(&decoded.volume, iso)?;
                 s.report(Stage::Surface, 1.0)?;
                 Some(m)
             } else {
@@ -1626,6 +1650,8 @@ fn stats_of(decoded: &codec::Decoded, used: usize) -> sdv_decode_stats {
 /// Any prefix decodes: bytes or passes beyond those present are simply not used, and the
 /// payload's checksum can only be verified once the whole file is present. The mesh is in the
 /// units of the encoded mesh; it may have no triangles when very few payload bytes are used.
+/// It is the zero set, or for an unsigned file (`sdv_info.sign` is `SDV_SIGN_UNSIGNED`) the
+/// level set at half a cell of the decoded grid: a closed shell around the sheet.
 /// What a prefix leaves unknown is estimated from the smoothness of the distance (spec/SDV.md
 /// §13.8a); a whole file decodes exactly. The mesh's vertices sit slightly off the zero set,
 /// so that its flat triangles straddle the curved surface instead of lying on its concave side.
@@ -1633,7 +1659,7 @@ fn stats_of(decoded: &codec::Decoded, used: usize) -> sdv_decode_stats {
 /// `budget` is `SDV_ERR_INVALID`; a decode beyond the memory limit `SDV_ERR_TOO_LARGE`; a
 /// cancel from the progress callback `SDV_ERR_CANCELLED`.
 ///
-/// Outputs, each optional (NULL when not wanted): `*mesh`, the zero isosurface as a new mesh;
+/// Outputs, each optional (NULL when not wanted): `*mesh`, that surface as a new mesh;
 /// `*volume`, the distance volume as a new volume; `*stats`, what the decode used. The mesh
 /// and volume are the caller's to free; on any status but `SDV_OK` they are set to NULL.
 /// Before the header is complete this returns `SDV_NEED_MORE` and outputs nothing.
@@ -1801,7 +1827,8 @@ pub unsafe extern "C" fn sdv_volume_samples(volume: *const sdv_volume) -> *const
 }
 
 /// The `iso` isosurface of the volume (below `iso` is inside) as a new mesh in `*out`, to free
-/// with `sdv_mesh_free`; `iso` 0 gives the surface `sdv_decoder_decode` returns.
+/// with `sdv_mesh_free`; `iso` 0 gives the surface `sdv_decoder_decode` returns for a signed
+/// file, and half the volume's cell for an unsigned one (`sdv_info.sign`).
 #[no_mangle]
 pub unsafe extern "C" fn sdv_volume_extract_mesh(
     volume: *const sdv_volume,

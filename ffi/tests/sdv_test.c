@@ -774,6 +774,62 @@ static void test_targets_and_up(const sdv_mesh *input) {
     sdv_buffer_free(whole);
 }
 
+/* Issue 22: an unsigned file (a plane, which encloses nothing) decodes to the shell at half a
+ * cell, not to an empty zero set, and sdv_info says which rule the file holds. */
+static void test_unsigned_sheet(void) {
+    static const float plane[] = {-1, -1, 0, 1, -1, 0, 1, 1, 0, -1, 1, 0};
+    static const uint32_t tris[] = {0, 1, 2, 0, 2, 3};
+    sdv_encode_options opts;
+    sdv_buffer *buf = NULL;
+    sdv_decoder *dec = NULL;
+    sdv_mesh *mesh = NULL, *zero = NULL;
+    sdv_volume *vol = NULL;
+    sdv_decode_stats stats;
+    sdv_info info;
+
+    CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, &opts), SDV_OK);
+    opts.resolution = 24;
+    opts.sign = SDV_SIGN_UNSIGNED;
+    CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, plane, 4, tris, 2, &opts, &buf), SDV_OK);
+    CHECK_STATUS(sdv_decoder_open(SDV_ABI_VERSION, sdv_buffer_data(buf), sdv_buffer_size(buf),
+                                  &dec),
+                 SDV_OK);
+    CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_OK);
+    CHECK(info.sign == SDV_SIGN_UNSIGNED);
+    CHECK_STATUS(sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, &mesh, &vol, &stats), SDV_OK);
+    CHECK(sdv_mesh_triangle_count(mesh) > 0 && mesh_ok(mesh));
+    /* The same shell from the volume at half a cell; the zero set of unsigned distances is
+     * empty (nothing is below 0). */
+    CHECK_STATUS(sdv_volume_extract_mesh(vol, (float)(0.5 * stats.grid.cell), &zero), SDV_OK);
+    CHECK(sdv_mesh_triangle_count(zero) == sdv_mesh_triangle_count(mesh));
+    sdv_mesh_free(zero);
+    zero = NULL;
+    CHECK_STATUS(sdv_volume_extract_mesh(vol, 0.0f, &zero), SDV_OK);
+    CHECK(sdv_mesh_triangle_count(zero) == 0);
+    sdv_mesh_free(zero);
+    sdv_mesh_free(mesh);
+    sdv_volume_free(vol);
+    sdv_decoder_free(dec);
+    sdv_buffer_free(buf);
+
+    /* A signed encode records its rule too. */
+    CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, &opts), SDV_OK);
+    opts.resolution = 24;
+    opts.sign = SDV_SIGN_PSEUDONORMAL;
+    {
+        static const float tet[] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1};
+        static const uint32_t faces[] = {0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3};
+        CHECK_STATUS(sdv_encode(SDV_ABI_VERSION, tet, 4, faces, 4, &opts, &buf), SDV_OK);
+    }
+    CHECK_STATUS(sdv_decoder_open(SDV_ABI_VERSION, sdv_buffer_data(buf), sdv_buffer_size(buf),
+                                  &dec),
+                 SDV_OK);
+    CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_OK);
+    CHECK(info.sign == SDV_SIGN_PSEUDONORMAL);
+    sdv_decoder_free(dec);
+    sdv_buffer_free(buf);
+}
+
 /* Issue 22: a program built against ABI 1.0 has shorter structs; the library neither reads
  * nor writes past them. */
 static void test_abi_1_0(const sdv_mesh *input) {
@@ -803,7 +859,7 @@ static void test_abi_1_0(const sdv_mesh *input) {
     memset(&info, 0xAB, sizeof info);
     CHECK_STATUS(sdv_decoder_info(dec, &info), SDV_OK);
     touched = 0;
-    for (i = info_1_0; i < info_1_0 + sizeof info.up_axis; i++) {
+    for (i = info_1_0; i < sizeof info; i++) {
         touched += in[i] != 0xAB;
     }
     CHECK(touched == 0 && info.complete == 1);
@@ -843,6 +899,7 @@ int main(int argc, char **argv) {
         test_targets_and_up(input);
     }
     test_abi_1_0(input);
+    test_unsigned_sheet();
 
     CHECK_STATUS(sdv_encode_options_init(SDV_ABI_VERSION, &opts), SDV_OK);
     CHECK(opts.resolution == 128 && opts.sign == SDV_SIGN_AUTO);

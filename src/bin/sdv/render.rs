@@ -113,9 +113,8 @@ pub(crate) fn decode_mesh(
 ) -> Result<(Mesh, codec::Decoded)> {
     let dec =
         stage("decoding", || d.decode_with(budget, level, rec)).map_err(|e| named(input, e))?;
-    let unsigned = d.header().sign_method == libsdv::format::header::SIGN_UNSIGNED;
-    let iso = iso_cells.unwrap_or(if unsigned { 0.5 } else { 0.0 });
-    let iso = (iso * dec.volume.grid.h) as f32;
+    let h = dec.volume.grid.h;
+    let iso = iso_cells.map_or_else(|| d.surface_iso(h), |c| (c * h) as f32);
     let m = stage("marching cubes", || {
         surface::try_extract_mesh_at(&dec.volume, iso)
     })
