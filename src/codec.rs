@@ -4,7 +4,7 @@
 //! [`coder`] → [`format`], and back.
 
 use crate::coder::{self, CoderOptions, Entropy, PassKind};
-use crate::distance::{mesh_distance_with, DistanceStats, SignOptions, Signing};
+use crate::distance::{mesh_distance_with_progress, DistanceStats, SignOptions, Signing};
 use crate::format::{self, header, Header, PassEntry, SdvFile, SubbandEntry, UpAxis};
 use crate::progress::{Progress, Stage};
 use crate::threshold::{threshold, ThresholdMode, ThresholdStats};
@@ -106,6 +106,15 @@ pub fn mesh_volume(
     mesh: &Mesh,
     opts: &EncodeOptions,
 ) -> Result<(Volume<f32>, DistanceStats, EncodeOptions)> {
+    mesh_volume_with(mesh, opts, Progress::NONE)
+}
+
+/// [`mesh_volume`] reporting to `progress` as the distance transform goes, which can cancel it.
+fn mesh_volume_with(
+    mesh: &Mesh,
+    opts: &EncodeOptions,
+    progress: Progress<'_>,
+) -> Result<(Volume<f32>, DistanceStats, EncodeOptions)> {
     mesh.validate("mesh")?;
     let (lo, hi) = mesh
         .bounds()
@@ -115,7 +124,8 @@ pub fn mesh_volume(
         signing: opts.sign,
         repair: opts.repair,
     };
-    let (vol, stats) = mesh_distance_with(mesh, &grid, &sign)?;
+    let (vol, stats) = mesh_distance_with_progress(mesh, &grid, &sign, progress)?;
+    progress.report(Stage::Distance, 1.0)?;
     let used = EncodeOptions {
         sign: stats.signing,
         ..opts.clone()
@@ -129,32 +139,28 @@ pub fn encode_mesh(mesh: &Mesh, opts: &EncodeOptions) -> Result<(Vec<u8>, Encode
 }
 
 /// The share of a mesh encode's progress that the distance transform takes (about its share of
-/// the time at resolutions 128 to 256).
-const DISTANCE_SHARE: f64 = 0.6;
+/// the time at resolutions 128 to 256): most of it with winding numbers, under half without;
+/// `auto` chooses winding numbers for open meshes, which are the common case.
+fn distance_share(sign: Signing) -> f64 {
+    match sign {
+        Signing::Winding => 0.8,
+        Signing::Auto => 0.6,
+        _ => 0.45,
+    }
+}
 
-/// [`encode_mesh`] reporting to `progress`, which can cancel it ([`Error::Cancelled`]) between
-/// stages.
+/// [`encode_mesh`] reporting to `progress` as it goes (per slab, plane, sweep, bit plane),
+/// which can cancel it ([`Error::Cancelled`]) at any report.
 pub fn encode_mesh_with(
     mesh: &Mesh,
     opts: &EncodeOptions,
     progress: Progress<'_>,
 ) -> Result<(Vec<u8>, EncodeReport)> {
-    let (vol, stats, opts) = mesh_volume_with(mesh, opts, progress.part(0.0, DISTANCE_SHARE))?;
-    let (bytes, mut report) = encode_volume_with(&vol, &opts, progress.part(DISTANCE_SHARE, 1.0))?;
+    let share = distance_share(opts.sign);
+    let (vol, stats, opts) = mesh_volume_with(mesh, opts, progress.part(0.0, share))?;
+    let (bytes, mut report) = encode_volume_with(&vol, &opts, progress.part(share, 1.0))?;
     report.distance = Some(stats);
     Ok((bytes, report))
-}
-
-/// [`mesh_volume`] reporting its start and end to `progress`.
-fn mesh_volume_with(
-    mesh: &Mesh,
-    opts: &EncodeOptions,
-    progress: Progress<'_>,
-) -> Result<(Volume<f32>, DistanceStats, EncodeOptions)> {
-    progress.report(Stage::Distance, 0.0)?;
-    let out = mesh_volume(mesh, opts)?;
-    progress.report(Stage::Distance, 1.0)?;
-    Ok(out)
 }
 
 /// Encodes a signed-distance volume (negative inside): quantise, lift, threshold, code, wrap.
@@ -163,7 +169,7 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
 }
 
 /// The share of a volume encode's progress that the transform takes; coding takes the rest.
-const TRANSFORM_SHARE: f64 = 0.3;
+const TRANSFORM_SHARE: f64 = 0.15;
 
 /// [`encode_volume`] reporting to `progress` (transform, then coding), which can cancel it.
 pub fn encode_volume_with(
@@ -197,13 +203,19 @@ pub fn encode_volume_with(
 
     progress.report(Stage::Transform, 0.0)?;
     let t0 = Instant::now();
-    let (coeffs, tstats) = transform(vol, &layout, q, opts.threshold);
+    let (coeffs, tstats) = transform_with(
+        vol,
+        &layout,
+        q,
+        opts.threshold,
+        progress.part(0.0, TRANSFORM_SHARE),
+    )?;
     let time_transform = t0.elapsed();
     progress.report(Stage::Coding, TRANSFORM_SHARE)?;
 
     let t1 = Instant::now();
     let weights = opts.weighting.shifts(&layout);
-    let full = coder::encode(
+    let full = coder::encode_with(
         &coeffs,
         &layout,
         &CoderOptions {
@@ -212,6 +224,7 @@ pub fn encode_volume_with(
             max_bytes: None,
             scale: coder::scale(grid.h, q),
         },
+        progress.part(TRANSFORM_SHARE, 0.98),
     )?;
     let passes_total = full.passes.len();
     let mut file = SdvFile {
@@ -318,10 +331,23 @@ pub fn transform(
     q: f64,
     mode: ThresholdMode,
 ) -> (Vec<i32>, ThresholdStats) {
+    transform_with(vol, layout, q, mode, Progress::NONE).expect("no progress, no cancel")
+}
+
+/// [`transform`] reporting to `progress` after each lifting step, which can cancel it.
+fn transform_with(
+    vol: &Volume<f32>,
+    layout: &Layout,
+    q: f64,
+    mode: ThresholdMode,
+    progress: Progress<'_>,
+) -> Result<(Vec<i32>, ThresholdStats)> {
     let mut coeffs = quantize::quantize(&vol.data, q);
-    lifting::forward(&mut coeffs, layout);
+    progress.report(Stage::Transform, 0.1)?;
+    lifting::forward_with(&mut coeffs, layout, progress.part(0.1, 0.8))?;
     let stats = threshold(&mut coeffs, layout, vol, mode);
-    (coeffs, stats)
+    progress.report(Stage::Transform, 1.0)?;
+    Ok((coeffs, stats))
 }
 
 fn pass_entries(passes: &[coder::Pass]) -> Vec<PassEntry> {
@@ -531,12 +557,17 @@ impl Decoder {
         }
         let h = &self.read.file.header;
         progress.report(Stage::Decoding, 0.0)?;
-        let d = self.decode_coefficients(budget)?;
         // The coefficients take about two thirds of a decode's time, the inverse the rest.
+        let d = self.decode_coefficients_with(budget, progress.part(0.0, 0.65))?;
         progress.report(Stage::Decoding, 0.65)?;
         let bound = self.estimate_bounds(&d, rec);
-        let (coarse, extent) =
-            lifting::inverse_into_estimated(d.coeffs, &self.layout, level, &bound);
+        let (coarse, extent) = lifting::inverse_into_estimated_with(
+            d.coeffs,
+            &self.layout,
+            level,
+            &bound,
+            progress.part(0.65, 0.98),
+        )?;
         let full = self.grid();
         let grid = Grid {
             origin: full.origin,
@@ -570,6 +601,16 @@ impl Decoder {
     /// Decodes `budget` of the payload to wavelet coefficients (paper VI), before the inverse
     /// transform; `bytes_used` counts payload bytes only.
     pub fn decode_coefficients(&self, budget: Budget) -> Result<coder::Decoded> {
+        self.decode_coefficients_with(budget, Progress::NONE)
+    }
+
+    /// [`Decoder::decode_coefficients`] reporting to `progress` per pass and within passes,
+    /// which can cancel it.
+    pub fn decode_coefficients_with(
+        &self,
+        budget: Budget,
+        progress: Progress<'_>,
+    ) -> Result<coder::Decoded> {
         let h = &self.read.file.header;
         let payload = &self.read.file.payload;
         let (prefix, max_passes) = match budget {
@@ -597,7 +638,7 @@ impl Decoder {
             .iter()
             .map(|p| p.end as usize)
             .collect();
-        coder::decode(
+        coder::decode_with(
             &payload[..prefix],
             &ends,
             &self.layout,
@@ -606,6 +647,7 @@ impl Decoder {
             coder::scale(h.cell, h.quant_step),
             entropy,
             max_passes,
+            progress,
         )
     }
 }
@@ -629,7 +671,7 @@ pub fn encode_mesh_to_psnr_with(
     progress: Progress<'_>,
 ) -> Result<(Vec<u8>, EncodeReport, f64)> {
     // The search decodes and measures a dozen prefixes: the distance is a smaller share.
-    let d = DISTANCE_SHARE / 2.0;
+    let d = distance_share(opts.sign) / 2.0;
     let (vol, stats, opts) = mesh_volume_with(mesh, opts, progress.part(0.0, d))?;
     let (bytes, mut report, psnr) = encode_volume_to_psnr_with(
         &vol,
@@ -693,8 +735,10 @@ pub fn encode_volume_to_psnr_with(
     let done = std::cell::Cell::new(0.0);
     let psnr_at = |n: usize| -> Result<f64> {
         search.report(Stage::Coding, done.get() / steps)?;
+        // The decode reports within the step (the surface and the measure do not).
+        let step = search.part(done.get() / steps, (done.get() + 0.5) / steps);
         done.set(done.get() + 1.0);
-        let d = dec.decode(Budget::Bytes(n), 0)?;
+        let d = dec.decode_with_progress(Budget::Bytes(n), 0, step)?;
         let m = crate::surface::extract_mesh(&d.volume);
         if m.triangles.is_empty() {
             return Ok(f64::NEG_INFINITY);

@@ -7,9 +7,13 @@
 //! callback is never entered twice at once, whichever thread reports), keeps the fraction
 //! non-decreasing, and once the callback has asked to stop every later report fails with
 //! [`Error::Cancelled`], so the call returns at its next report.
+//!
+//! Stages report as they go, per slab, plane, sweep or bit plane and never per sample, so
+//! that reports stay cheap; inside a parallel loop a [`Counter`] adds up the work done on
+//! every thread and reports it as a fraction of the whole.
 
 use crate::{Error, Result};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Mutex;
 
 /// What a long call is doing when it reports.
@@ -31,6 +35,8 @@ pub enum Stage {
 trait Sink: Sync {
     /// Passes `fraction` of the whole call on; false once the call should stop.
     fn report(&self, stage: Stage, fraction: f64) -> bool;
+    /// True once the call should stop.
+    fn stopped(&self) -> bool;
 }
 
 /// A callback `(stage, fraction of the whole call) -> go on?`, called one at a time with
@@ -72,6 +78,10 @@ impl<F: FnMut(Stage, f64) -> bool + Send> Sink for Reporter<F> {
             Ok(g) => g,
             Err(poisoned) => poisoned.into_inner(),
         };
+        // Another thread's report may have stopped the call while this one waited.
+        if self.cancelled() {
+            return false;
+        }
         let (f, last) = &mut *guard;
         let fraction = fraction.clamp(*last, 1.0);
         *last = fraction;
@@ -80,6 +90,10 @@ impl<F: FnMut(Stage, f64) -> bool + Send> Sink for Reporter<F> {
             self.stopped.store(true, Ordering::Release);
         }
         go_on
+    }
+
+    fn stopped(&self) -> bool {
+        self.cancelled()
     }
 }
 
@@ -126,6 +140,43 @@ impl<'a> Progress<'a> {
         } else {
             Err(Error::Cancelled)
         }
+    }
+
+    /// Fails with [`Error::Cancelled`] when the callback has asked to stop, without calling
+    /// it: for loops that report less often than they should notice a cancel.
+    pub fn check(&self) -> Result<()> {
+        match self.sink {
+            Some(sink) if sink.stopped() => Err(Error::Cancelled),
+            _ => Ok(()),
+        }
+    }
+
+    /// A counter of `total` units of work of `stage`, which threads add to as they finish
+    /// pieces of it; each addition reports the fraction of the total done.
+    pub fn counter(&self, stage: Stage, total: u64) -> Counter<'a> {
+        Counter {
+            progress: *self,
+            stage,
+            total: total.max(1) as f64,
+            done: AtomicU64::new(0),
+        }
+    }
+}
+
+/// Work done so far on a stage, shared by the threads doing it ([`Progress::counter`]).
+pub struct Counter<'a> {
+    progress: Progress<'a>,
+    stage: Stage,
+    total: f64,
+    done: AtomicU64,
+}
+
+impl Counter<'_> {
+    /// Counts `n` more units done and reports the fraction of the total done; fails with
+    /// [`Error::Cancelled`] when the callback asked to stop.
+    pub fn add(&self, n: u64) -> Result<()> {
+        let done = self.done.fetch_add(n, Ordering::Relaxed) + n;
+        self.progress.report(self.stage, done as f64 / self.total)
     }
 }
 
@@ -176,5 +227,33 @@ mod tests {
             Err(Error::Cancelled)
         ));
         assert_eq!(calls.load(Ordering::Relaxed), 2);
+        assert!(matches!(p.check(), Err(Error::Cancelled)));
+        assert!(Progress::NONE.check().is_ok());
+    }
+
+    #[test]
+    fn a_counter_reports_the_work_of_every_thread_and_stops_them_all() {
+        use rayon::prelude::*;
+        let (calls, after) = (AtomicU64::new(0), AtomicU64::new(0));
+        let said_stop = AtomicBool::new(false);
+        let r = Reporter::new(|_, f| {
+            calls.fetch_add(1, Ordering::Relaxed);
+            if said_stop.load(Ordering::Relaxed) {
+                after.fetch_add(1, Ordering::Relaxed);
+            }
+            let go_on = f < 0.25;
+            if !go_on {
+                said_stop.store(true, Ordering::Relaxed);
+            }
+            go_on
+        });
+        let c = r.progress().part(0.0, 0.5).counter(Stage::Distance, 100);
+        // Every piece of 1 reports; one that reaches half of the part stops the call, and no
+        // later report reaches the callback, from any thread.
+        let out: Result<Vec<()>> = (0..200).into_par_iter().map(|_| c.add(1)).collect();
+        assert!(matches!(out, Err(Error::Cancelled)));
+        assert!(said_stop.load(Ordering::Relaxed));
+        assert_eq!(after.load(Ordering::Relaxed), 0);
+        assert!((1..=100).contains(&calls.load(Ordering::Relaxed)));
     }
 }

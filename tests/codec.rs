@@ -2,14 +2,18 @@
 //! decodes, quality grows with the bytes, determinism, size limits, bad files.
 
 use libsdv::codec::{
-    encode_mesh, transform, Budget, Decoder, EncodeOptions, Reconstruction, Weighting,
+    encode_mesh, encode_mesh_with, transform, Budget, Decoder, EncodeOptions, Reconstruction,
+    Weighting,
 };
 use libsdv::coder::Entropy;
-use libsdv::distance::{mesh_distance, DistanceOptions};
+use libsdv::distance::{mesh_distance, DistanceOptions, Signing};
 use libsdv::metric::{compare, CompareOptions};
+use libsdv::progress::{Progress, Reporter, Stage};
 use libsdv::surface::{extract_mesh, try_extract_mesh_placed, Placement};
 use libsdv::volume::Sizing;
+use libsdv::Error;
 use libsdv::{Grid, Mesh};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 fn data(name: &str) -> Mesh {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -301,4 +305,149 @@ fn decoder_limits_refuse_huge_grids_before_allocating() {
         max_memory: u64::MAX,
     };
     assert!(Decoder::open_with(&ok, &tight).is_err());
+}
+
+/// Every report of one call: stage and fraction of the whole call.
+fn reports<T>(f: impl FnOnce(Progress<'_>) -> T) -> (T, Vec<(Stage, f64)>) {
+    let seen = std::sync::Mutex::new(Vec::new());
+    let r = Reporter::new(|s, x| {
+        seen.lock().unwrap().push((s, x));
+        true
+    });
+    let out = f(r.progress());
+    (out, seen.into_inner().unwrap())
+}
+
+/// The distinct fractions reported in `stage`, checking that they never go back.
+fn steps_in(seen: &[(Stage, f64)], stage: Stage) -> usize {
+    assert!(
+        seen.windows(2).all(|w| w[0].1 <= w[1].1),
+        "fractions went back"
+    );
+    let mut f: Vec<f64> = seen.iter().filter(|s| s.0 == stage).map(|s| s.1).collect();
+    f.dedup();
+    f.len()
+}
+
+#[test]
+fn progress_moves_inside_every_stage_of_an_encode_and_a_decode() {
+    for (name, sign) in [
+        ("bunny_npm.ply", Signing::Pseudonormal),
+        ("bunny_npm.ply", Signing::Paper),
+        ("teapot_npm.ply", Signing::Winding),
+    ] {
+        let mesh = data(name);
+        let opts = EncodeOptions {
+            sign,
+            ..options(48)
+        };
+        let (out, seen) = reports(|p| encode_mesh_with(&mesh, &opts, p));
+        let (bytes, _) = out.unwrap();
+        assert_eq!(
+            bytes,
+            encode_mesh(&mesh, &opts).unwrap().0,
+            "{name} {sign:?}"
+        );
+        for stage in [Stage::Distance, Stage::Transform, Stage::Coding] {
+            let n = steps_in(&seen, stage);
+            assert!(n >= 10, "{name} {sign:?}: {n} fractions in {stage:?}");
+        }
+        assert_eq!(seen.last(), Some(&(Stage::Coding, 1.0)));
+
+        let dec = Decoder::open(&bytes).unwrap();
+        let (out, seen) = reports(|p| dec.decode_with_progress(Budget::All, 0, p));
+        let want = dec.decode(Budget::All, 0).unwrap().volume;
+        assert_eq!(out.unwrap().volume.data, want.data);
+        let (m, surface) = reports(|p| libsdv::surface::try_extract_mesh_at_with(&want, 0.0, p));
+        assert_eq!(
+            m.unwrap(),
+            libsdv::surface::try_extract_mesh_at(&want, 0.0).unwrap()
+        );
+        assert!(steps_in(&surface, Stage::Surface) >= 5);
+        // The coefficients (per pass) and the inverse (per step) both report.
+        let n = steps_in(&seen, Stage::Decoding);
+        assert!(n >= 20, "{name} {sign:?}: {n} fractions in decoding");
+        assert!(seen.iter().filter(|s| s.1 > 0.0 && s.1 < 0.65).count() >= 10);
+        assert!(seen.iter().filter(|s| s.1 > 0.65 && s.1 < 1.0).count() >= 5);
+        assert_eq!(seen.last(), Some(&(Stage::Decoding, 1.0)));
+    }
+}
+
+/// Runs `f` with a callback that asks to stop at the first report for which `stop` holds;
+/// returns the result, whether it asked, and how many reports came after it asked.
+fn cancel_when<T>(
+    stop: impl Fn(Stage, f64) -> bool + Send + Sync,
+    f: impl FnOnce(Progress<'_>) -> libsdv::Result<T>,
+) -> (libsdv::Result<T>, bool, usize) {
+    let (asked, after) = (AtomicBool::new(false), AtomicUsize::new(0));
+    let r = Reporter::new(|s, x| {
+        if asked.load(Ordering::Relaxed) {
+            after.fetch_add(1, Ordering::Relaxed);
+            return false;
+        }
+        let go_on = !stop(s, x);
+        asked.store(!go_on, Ordering::Relaxed);
+        go_on
+    });
+    let out = f(r.progress());
+    (out, asked.into_inner(), after.into_inner())
+}
+
+#[test]
+fn a_cancel_inside_any_stage_returns_at_once_without_another_report() {
+    for (name, sign) in [
+        ("bunny_npm.ply", Signing::Pseudonormal),
+        ("bunny_npm.ply", Signing::Paper),
+        ("teapot_npm.ply", Signing::Winding),
+    ] {
+        let mesh = data(name);
+        let opts = EncodeOptions {
+            sign,
+            ..options(48)
+        };
+        // The first report inside the distance transform after its start, then a later one;
+        // then inside the transform and inside the coding.
+        let (_, seen) = reports(|p| encode_mesh_with(&mesh, &opts, p));
+        let distance: Vec<f64> = seen
+            .iter()
+            .filter(|s| s.0 == Stage::Distance && s.1 > 0.0)
+            .map(|s| s.1)
+            .collect();
+        let first_coding = seen.iter().find(|s| s.0 == Stage::Coding).unwrap().1;
+        let at: [(Stage, f64); 4] = [
+            (Stage::Distance, 0.0),
+            (Stage::Distance, distance[distance.len() / 2]),
+            (Stage::Transform, 0.0),
+            (Stage::Coding, first_coding),
+        ];
+        for (stage, after) in at {
+            let (out, asked, later) = cancel_when(
+                |s, x| s == stage && x > after,
+                |p| encode_mesh_with(&mesh, &opts, p),
+            );
+            assert!(
+                asked,
+                "{name} {sign:?}: no report in {stage:?} after {after}"
+            );
+            assert!(
+                matches!(out, Err(Error::Cancelled)),
+                "{name} {sign:?} {stage:?}"
+            );
+            assert_eq!(
+                later, 0,
+                "{name} {sign:?} {stage:?}: reports after the cancel"
+            );
+        }
+        let bytes = encode_mesh(&mesh, &opts).unwrap().0;
+        let dec = Decoder::open(&bytes).unwrap();
+        // In the coefficients, and in the inverse transform.
+        for after in [0.0, 0.3, 0.7] {
+            let (out, asked, later) = cancel_when(
+                |s, x| s == Stage::Decoding && x > after,
+                |p| dec.decode_with_progress(Budget::All, 0, p),
+            );
+            assert!(asked && matches!(out, Err(Error::Cancelled)), "{after}");
+            assert_eq!(later, 0);
+        }
+    }
 }

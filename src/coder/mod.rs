@@ -12,6 +12,7 @@ pub mod range;
 mod raw;
 mod spiht;
 
+use crate::progress::Progress;
 use crate::wavelet::Layout;
 use crate::{Error, Result};
 
@@ -157,6 +158,18 @@ fn band_weights(weights: &[u8], layout: &Layout) -> Result<Vec<u8>> {
 /// Errors: `coeffs` not matching the layout, bad weights, a weighted magnitude of 2^32 or
 /// more, or more than 2^31 coefficients.
 pub fn encode(coeffs: &[i32], layout: &Layout, opts: &CoderOptions) -> Result<Encoded> {
+    encode_with(coeffs, layout, opts, Progress::NONE)
+}
+
+/// [`encode`] reporting to `progress` ([`Stage::Coding`](crate::progress::Stage::Coding))
+/// per pass and every few thousand list entries within one, which can cancel it
+/// ([`Error::Cancelled`]). The payload is [`encode`]'s.
+pub fn encode_with(
+    coeffs: &[i32],
+    layout: &Layout,
+    opts: &CoderOptions,
+    progress: Progress<'_>,
+) -> Result<Encoded> {
     let weights = band_weights(&opts.weights, layout)?;
     let tree = spiht::Tree::new(layout)?;
     if coeffs.len() != tree.len() {
@@ -172,11 +185,11 @@ pub fn encode(coeffs: &[i32], layout: &Layout, opts: &CoderOptions) -> Result<En
     match opts.entropy {
         Entropy::Arithmetic => {
             let sink = range::Encoder::new();
-            spiht::encode(&tree, coeffs, &weights, opts.scale, sink, max)
+            spiht::encode(&tree, coeffs, &weights, opts.scale, sink, max, progress)
         }
         Entropy::RawDeflate => {
             let sink = raw::Sink::new();
-            spiht::encode(&tree, coeffs, &weights, 0, sink, max)
+            spiht::encode(&tree, coeffs, &weights, 0, sink, max, progress)
         }
     }
 }
@@ -198,6 +211,34 @@ pub fn decode(
     entropy: Entropy,
     max_passes: Option<usize>,
 ) -> Result<Decoded> {
+    decode_with(
+        payload,
+        ends,
+        layout,
+        top_plane,
+        weights,
+        scale,
+        entropy,
+        max_passes,
+        Progress::NONE,
+    )
+}
+
+/// [`decode`] reporting to `progress` ([`Stage::Decoding`](crate::progress::Stage::Decoding))
+/// per pass, each pass's share its bytes in `payload`, and every few thousand list entries
+/// within one; the callback can cancel it ([`Error::Cancelled`]).
+#[allow(clippy::too_many_arguments)]
+pub fn decode_with(
+    payload: &[u8],
+    ends: &[usize],
+    layout: &Layout,
+    top_plane: u8,
+    weights: &[u8],
+    scale: u32,
+    entropy: Entropy,
+    max_passes: Option<usize>,
+    progress: Progress<'_>,
+) -> Result<Decoded> {
     if top_plane > 31 {
         return Err(Error::invalid(format!(
             "coder: top bit plane {top_plane} exceeds 31"
@@ -206,12 +247,20 @@ pub fn decode(
     let weights = band_weights(weights, layout)?;
     let tree = spiht::Tree::new(layout)?;
     let max_passes = max_passes.unwrap_or(usize::MAX);
+    // Each pass's work: its bytes present (a pass past the listed ones or the data, little).
+    let present = |k: usize| ends.get(k).map_or(payload.len(), |&e| e.min(payload.len()));
+    let work: Vec<f64> = (0..pass_count(top_plane).min(max_passes))
+        .map(|k| {
+            let lo = if k == 0 { 0 } else { present(k - 1) };
+            present(k).saturating_sub(lo) as f64 + 16.0
+        })
+        .collect();
     match entropy {
         Entropy::Arithmetic => {
             let mut src = range::Decoder::new(payload, ends);
-            Ok(spiht::decode(
-                &tree, top_plane, &weights, scale, &mut src, max_passes,
-            ))
+            spiht::decode(
+                &tree, top_plane, &weights, scale, &mut src, max_passes, progress, &work,
+            )
         }
         Entropy::RawDeflate => {
             // No plane codes more than 6 decisions per coefficient (LIP: significance and
@@ -219,9 +268,9 @@ pub fn decode(
             let per_plane = tree.len().saturating_mul(6).saturating_add(64) / 8 + 4;
             let cap = per_plane.saturating_mul(top_plane as usize + 1);
             let mut src = raw::Source::new(payload, cap);
-            Ok(spiht::decode(
-                &tree, top_plane, &weights, 0, &mut src, max_passes,
-            ))
+            spiht::decode(
+                &tree, top_plane, &weights, 0, &mut src, max_passes, progress, &work,
+            )
         }
     }
 }

@@ -30,6 +30,7 @@
 use super::range::{Context, Decoder, Encoder};
 use super::{pass_count, Encoded, Pass, PassKind};
 use crate::coder::Decoded;
+use crate::progress::{Progress, Stage};
 use crate::threshold;
 use crate::volume::filled;
 use crate::wavelet::{lifting, Layout};
@@ -850,7 +851,7 @@ impl Lists {
 
 /// Bit lengths of the largest descendant and grand-descendant of every coefficient, parent
 /// subbands from the finest up, the parents of one subband in parallel.
-fn descendant_bits(t: &Tree, mag: &[i32]) -> (Vec<u8>, Vec<u8>) {
+fn descendant_bits(t: &Tree, mag: &[i32], progress: Progress<'_>) -> Result<(Vec<u8>, Vec<u8>)> {
     let n = t.len();
     let mut desc = vec![0u8; n];
     let mut gdesc = vec![0u8; n];
@@ -873,8 +874,75 @@ fn descendant_bits(t: &Tree, mag: &[i32]) -> (Vec<u8>, Vec<u8>) {
             desc[p as usize] = d;
             gdesc[p as usize] = g;
         }
+        // The finest parents are most of the work: about 1/8 as many per level up.
+        progress.report(Stage::Coding, 1.0 - 0.125f64.powf((j - 2) as f64 / 3.0))?;
     }
-    (desc, gdesc)
+    Ok((desc, gdesc))
+}
+
+/// List entries visited between two reports within a pass.
+const STEP: usize = 1 << 14;
+
+/// Where a coder reports: each pass's share of its progress, from an estimate of the pass's
+/// work, and within a pass the share of its list entries visited.
+struct Passes<'a> {
+    progress: Progress<'a>,
+    stage: Stage,
+    /// Fraction of the whole done when pass `k` ends, at `k`.
+    ends: Vec<f64>,
+}
+
+impl<'a> Passes<'a> {
+    /// Passes of work `work[k]` each (not all 0).
+    fn new(progress: Progress<'a>, stage: Stage, work: &[f64]) -> Passes<'a> {
+        let total: f64 = work.iter().sum::<f64>().max(f64::MIN_POSITIVE);
+        let mut sum = 0.0;
+        let ends = work
+            .iter()
+            .map(|w| {
+                sum += w;
+                sum / total
+            })
+            .collect();
+        Passes {
+            progress,
+            stage,
+            ends,
+        }
+    }
+
+    /// Reports that `done` of `len` entries of pass `k` are visited.
+    fn at(&self, k: usize, done: usize, len: usize) -> Result<()> {
+        let hi = self.ends.get(k).copied().unwrap_or(1.0);
+        let lo = if k == 0 {
+            0.0
+        } else {
+            self.ends.get(k - 1).copied().unwrap_or(1.0)
+        };
+        let within = (done as f64 / len.max(1) as f64).min(1.0);
+        self.progress.report(self.stage, lo + (hi - lo) * within)
+    }
+}
+
+/// The encoder's estimate of each pass's work, from the top plane down: a sorting pass visits
+/// about the entries around the coefficients significant by its end, a refinement pass those
+/// significant before its plane (`bits[b]`: how many weighted magnitudes have `b` bits).
+fn encoder_work(bits: &[u64; 33], top: u8, n: usize) -> Vec<f64> {
+    let floor = n as f64 / 4096.0 + 1.0;
+    let mut work = Vec::new();
+    for plane in (0..=top as usize).rev() {
+        // Significant after plane `p`: more than `p` bits.
+        let after = |p: usize| bits[p + 1..].iter().sum::<u64>() as f64;
+        work.push(3.0 * after(plane) + floor);
+        work.push(
+            if plane < top as usize {
+                after(plane + 1)
+            } else {
+                0.0
+            } + floor,
+        );
+    }
+    work
 }
 
 /// The encoder (paper VI): every plane from the top, or up to the pass that reaches
@@ -886,26 +954,54 @@ pub(crate) fn encode<S: Sink>(
     scale: u32,
     mut sink: S,
     max_bytes: usize,
+    progress: Progress<'_>,
 ) -> Result<Encoded> {
     let n = t.len();
+    // The weighted magnitudes (a fifth of the coder's time), then the descendants' bits (a
+    // tenth), then the passes.
     let wide = |i: usize| (coeffs[i].unsigned_abs() as u64) << weights[t.band(i)];
-    if let Some(i) = (0..n)
-        .into_par_iter()
-        .find_first(|&i| wide(i) > u32::MAX as u64)
-    {
+    const RUN: usize = 1 << 16;
+    let runs = progress
+        .part(0.0, 0.2)
+        .counter(Stage::Coding, n.div_ceil(RUN) as u64);
+    let mut mag = filled(n, 0i32);
+    // Per run: the first index whose weighted magnitude does not fit, and the histogram of
+    // the bit lengths of the others.
+    let found: Vec<(Option<usize>, [u64; 33])> = mag
+        .par_chunks_mut(RUN)
+        .enumerate()
+        .map(|(r, out)| {
+            progress.check()?;
+            let mut h = [0u64; 33];
+            let mut first = None;
+            for (o, m) in out.iter_mut().enumerate() {
+                let w = wide(r * RUN + o);
+                if w > u32::MAX as u64 {
+                    first = first.or(Some(r * RUN + o));
+                }
+                *m = w as u32 as i32;
+                h[bits(w as u32) as usize] += 1;
+            }
+            runs.add(1)?;
+            Ok((first, h))
+        })
+        .collect::<Result<_>>()?;
+    if let Some(i) = found.iter().find_map(|f| f.0) {
         return Err(Error::TooLarge(format!(
             "coder: coefficient {} at index {i} shifted by weight {} exceeds 32 bits",
             coeffs[i],
             weights[t.band(i)]
         )));
     }
-    let mag: Vec<i32> = (0..n)
-        .into_par_iter()
-        .map(|i| wide(i) as u32 as i32)
-        .collect();
-    let top_bits = mag.par_iter().map(|&m| bits(m as u32)).max().unwrap_or(0);
-    let (desc, gdesc) = descendant_bits(t, &mag);
+    let mut histogram = [0u64; 33];
+    for (_, h) in &found {
+        histogram.iter_mut().zip(h).for_each(|(x, y)| *x += y);
+    }
+    let top_bits = (0..33).rev().find(|&b| histogram[b] > 0).unwrap_or(0) as u8;
+    let (desc, gdesc) = descendant_bits(t, &mag, progress.part(0.2, 0.3))?;
     let top = top_bits.saturating_sub(1);
+    let work = encoder_work(&histogram, top, n);
+    let rep = Passes::new(progress.part(0.3, 1.0), Stage::Coding, &work);
     let mut st = State::new(t, mag, weights, scale);
     sink.table(&st.ctx);
     let mut l = Lists::new(t);
@@ -914,9 +1010,15 @@ pub(crate) fn encode<S: Sink>(
     for plane in (0..=top).rev() {
         let nn = plane as u32;
         let old = l.lsp.len();
+        let k = passes.len();
+        let len = l.lip.len() + l.lis.len();
+        rep.at(k, 0, len)?;
         // Sorting pass: LIP.
         let mut keep = 0;
         for r in 0..l.lip.len() {
+            if r % STEP == STEP - 1 {
+                rep.at(k, r, len)?;
+            }
             let i = l.lip[r] as usize;
             if plane >= st.weight(t, i) {
                 let sig = (st.mag(i) >> nn) & 1 != 0;
@@ -937,8 +1039,12 @@ pub(crate) fn encode<S: Sink>(
         }
         l.lip.truncate(keep);
         // Sorting pass: LIS.
+        let lip_len = len - l.lis.len();
         let mut r = 0;
         while r < l.lis.len() {
+            if r % STEP == STEP - 1 {
+                rep.at(k, lip_len + r, lip_len + l.lis.len())?;
+            }
             let e = l.lis[r];
             r += 1;
             let i = (e & !TYPE_B) as usize;
@@ -1005,8 +1111,13 @@ pub(crate) fn encode<S: Sink>(
             break;
         }
         // Refinement pass, beside the next plane's prediction.
-        let mut refine = |st: &mut State| {
-            for &e in &l.lsp[..old] {
+        let k = passes.len();
+        rep.at(k, 0, old)?;
+        let mut refine = |st: &mut State| -> Result<()> {
+            for (r, &e) in l.lsp[..old].iter().enumerate() {
+                if r % STEP == STEP - 1 {
+                    rep.at(k, r, old)?;
+                }
                 let i = e as usize;
                 if plane < st.weight(t, i) {
                     continue;
@@ -1016,11 +1127,12 @@ pub(crate) fn encode<S: Sink>(
                 sink.put(bit, &mut st.ctx[c]);
                 st.known[i] = (st.known[i] & 0x80) | (plane + 1);
             }
+            Ok(())
         };
         if plane > 0 {
-            st.predict_beside(t, refine);
+            st.predict_beside(t, refine)?;
         } else {
-            refine(&mut st);
+            refine(&mut st)?;
         }
         sink.end_pass();
         passes.push(Pass {
@@ -1049,9 +1161,24 @@ struct Dec<'a, S: Source> {
     st: State,
     l: Lists,
     src: &'a mut S,
+    rep: Passes<'a>,
+    /// The pass being decoded.
+    pass: usize,
+    /// The progress callback asked to stop (the passes then stop as at the end of the data).
+    cancelled: bool,
 }
 
 impl<S: Source> Dec<'_, S> {
+    /// Reports `done` of `len` entries of the current pass visited; `None` (and `cancelled`)
+    /// when the callback asked to stop.
+    fn at(&mut self, done: usize, len: usize) -> Option<()> {
+        if self.rep.at(self.pass, done, len).is_err() {
+            self.cancelled = true;
+            return None;
+        }
+        Some(())
+    }
+
     /// Significance (and sign) of a not yet significant coefficient; `None` to stop.
     #[inline]
     fn significance(&mut self, i: usize, ctx: usize, plane: u8) -> Option<bool> {
@@ -1068,8 +1195,13 @@ impl<S: Source> Dec<'_, S> {
 
     fn sorting(&mut self, plane: u8) -> Option<()> {
         let t = self.t;
+        let len = self.l.lip.len() + self.l.lis.len();
+        self.at(0, len)?;
         let mut keep = 0;
         for r in 0..self.l.lip.len() {
+            if r % STEP == STEP - 1 {
+                self.at(r, len)?;
+            }
             let i = self.l.lip[r] as usize;
             if plane >= self.st.weight(t, i) {
                 let c = self.st.lip_ctx(t, i, plane);
@@ -1081,8 +1213,12 @@ impl<S: Source> Dec<'_, S> {
             keep += 1;
         }
         self.l.lip.truncate(keep);
+        let lip_len = len - self.l.lis.len();
         let mut r = 0;
         while r < self.l.lis.len() {
+            if r % STEP == STEP - 1 {
+                self.at(lip_len + r, lip_len + self.l.lis.len())?;
+            }
             let e = self.l.lis[r];
             r += 1;
             let i = (e & !TYPE_B) as usize;
@@ -1135,10 +1271,23 @@ impl<S: Source> Dec<'_, S> {
     /// The refinement pass of `plane` over the first `old` coefficients of the LSP; beside
     /// the next plane's prediction when `next` ([`State::predict_beside`]).
     fn refinement(&mut self, plane: u8, old: usize, next: bool) -> Option<()> {
-        let Dec { t, st, l, src } = self;
-        let t = *t;
+        self.at(0, old)?;
+        let Dec {
+            t,
+            st,
+            l,
+            src,
+            rep,
+            pass,
+            cancelled,
+        } = self;
+        let (t, rep, pass) = (*t, &*rep, *pass);
         let mut refine = |st: &mut State| {
-            for &i in &l.lsp[..old] {
+            for (r, &i) in l.lsp[..old].iter().enumerate() {
+                if r % STEP == STEP - 1 && rep.at(pass, r, old).is_err() {
+                    *cancelled = true;
+                    return None;
+                }
                 let i = i as usize;
                 if plane < st.weight(t, i) {
                     continue;
@@ -1186,7 +1335,10 @@ impl<S: Source> Dec<'_, S> {
     }
 }
 
-/// The decoder (paper VI): passes in order until the data, `max_passes` or plane 0 ends.
+/// The decoder (paper VI): passes in order until the data, `max_passes` or plane 0 ends,
+/// reporting to `progress` by `work`, each pass's share of the work (its bytes, say); fails
+/// only with [`Error::Cancelled`].
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn decode<S: Source>(
     t: &Tree,
     top: u8,
@@ -1194,12 +1346,18 @@ pub(crate) fn decode<S: Source>(
     scale: u32,
     src: &mut S,
     max_passes: usize,
-) -> Decoded {
+    progress: Progress<'_>,
+    work: &[f64],
+) -> Result<Decoded> {
+    progress.check()?;
     let mut d = Dec {
         t,
         st: State::new(t, filled(t.len(), 0), weights, scale),
         l: Lists::new(t),
         src,
+        rep: Passes::new(progress, Stage::Decoding, work),
+        pass: 0,
+        cancelled: false,
     };
     let total = pass_count(top);
     let mut done = 0;
@@ -1216,20 +1374,25 @@ pub(crate) fn decode<S: Source>(
                     d.refinement(plane, old, plane > 0 && done + 1 < max_passes)
                 }
             };
+            if d.cancelled {
+                return Err(Error::Cancelled);
+            }
             if ok.is_none() {
                 break 'planes;
             }
             d.src.end_pass();
             done += 1;
+            d.pass = done;
         }
     }
     let bytes_used = d.src.bytes_used();
-    Decoded {
+    progress.check()?;
+    Ok(Decoded {
         coeffs: d.reconstruct(),
         bytes_used,
         passes_complete: done,
         complete: done == total,
-    }
+    })
 }
 
 #[cfg(test)]
@@ -1424,11 +1587,11 @@ mod stats {
             let t = Tree::new(&l).unwrap();
             let w = vec![0u8; l.len() + 1];
             let mut s = Stats::default();
-            encode(&t, &c, &w, 0, &mut s, usize::MAX).unwrap();
+            encode(&t, &c, &w, 0, &mut s, usize::MAX, Progress::NONE).unwrap();
             let base = *s.by_addr.keys().next().unwrap();
             let sz = std::mem::size_of::<Context>();
             let total: f64 = s.by_addr.values().map(|v| v.2).sum();
-            let real = encode(&t, &c, &w, 0, Encoder::new(), usize::MAX).unwrap();
+            let real = encode(&t, &c, &w, 0, Encoder::new(), usize::MAX, Progress::NONE).unwrap();
             println!(
                 "{path}: ideal {:.0} bytes, range coder {} bytes",
                 total / 8.0,
@@ -1579,7 +1742,7 @@ mod report {
                 count: [0; 6],
                 cost: [0.0; 6],
             };
-            encode(&t, &c, &w, scale, &mut fam, usize::MAX).unwrap();
+            encode(&t, &c, &w, scale, &mut fam, usize::MAX, Progress::NONE).unwrap();
             let t1 = std::time::Instant::now();
             let dd = crate::coder::decode(
                 &a.payload,

@@ -14,6 +14,7 @@ pub mod zero_set;
 
 use crate::field::ScalarField;
 use crate::mesh::repair::{self, RepairReport};
+use crate::progress::{Progress, Stage};
 use crate::volume::filled;
 use crate::{Grid, Mesh, Result, Volume};
 use std::time::{Duration, Instant};
@@ -46,15 +47,37 @@ pub const BYTES_PER_SAMPLE: usize = 12 + 4 + 1 + 1 + 4 + 4;
 impl Field {
     /// Every sample far (`d = max float`) and unsigned (paper IV.A, first line).
     pub fn new(grid: Grid) -> Result<Field> {
+        Field::new_with(grid, Progress::NONE)
+    }
+
+    /// [`Field::new`] reporting each array filled to `progress` (at 256³ the six take a fifth
+    /// of a second, most of it the first touch of their pages), which can cancel it.
+    pub fn new_with(grid: Grid, progress: Progress<'_>) -> Result<Field> {
         grid.check_memory(BYTES_PER_SAMPLE)?;
         let n = grid.len();
+        // Bytes per sample of each array, for the fractions.
+        let done = progress.counter(Stage::Distance, BYTES_PER_SAMPLE as u64);
+        let fill = |bytes: u64| done.add(bytes);
+        let x = filled(n, f32::INFINITY);
+        fill(4)?;
+        let y = filled(n, f32::INFINITY);
+        fill(4)?;
+        let z = filled(n, f32::INFINITY);
+        fill(4)?;
+        let d2 = filled(n, f32::MAX);
+        fill(4)?;
+        let sign = filled(n, 0);
+        let amb = filled(n, false);
+        fill(2)?;
+        let feature = filled(n, u32::MAX);
+        fill(4)?;
         Ok(Field {
             grid,
-            cp: [0; 3].map(|_| filled(n, f32::INFINITY)),
-            d2: filled(n, f32::MAX),
-            sign: filled(n, 0),
-            amb: filled(n, false),
-            feature: filled(n, u32::MAX),
+            cp: [x, y, z],
+            d2,
+            sign,
+            amb,
+            feature,
         })
     }
 
@@ -269,7 +292,20 @@ pub fn mesh_distance_with(
     grid: &Grid,
     opts: &SignOptions,
 ) -> Result<(Volume<f32>, DistanceStats)> {
+    mesh_distance_with_progress(mesh, grid, opts, Progress::NONE)
+}
+
+/// [`mesh_distance_with`] reporting to `progress` ([`Stage::Distance`]) as it goes: per slab
+/// of the zero set, per plane of each closest-point sweep, per few hundred winding numbers;
+/// the callback can cancel it ([`crate::Error::Cancelled`]) at any report.
+pub fn mesh_distance_with_progress(
+    mesh: &Mesh,
+    grid: &Grid,
+    opts: &SignOptions,
+    progress: Progress<'_>,
+) -> Result<(Volume<f32>, DistanceStats)> {
     mesh.validate("mesh")?;
+    progress.report(Stage::Distance, 0.0)?;
     let t0 = Instant::now();
     let mut repaired = None;
     let mut repair_report = None;
@@ -293,7 +329,7 @@ pub fn mesh_distance_with(
         }
         s => (s, None),
     };
-    let (vol, mut stats) = transform(mesh, grid, signing)?;
+    let (vol, mut stats) = transform(mesh, grid, signing, progress)?;
     stats.signing = signing;
     stats.auto_reason = auto_reason;
     stats.repair = repair_report;
@@ -301,8 +337,24 @@ pub fn mesh_distance_with(
     Ok((vol, stats))
 }
 
+/// Where each step of the transform ends, as a fraction of it (about their shares of its time
+/// at resolutions 128 to 256): the field's arrays, faces left out (winding numbers only),
+/// zero set, closest-point sweeps; signing takes the rest. Winding numbers take most of the
+/// time.
+fn phase_ends(signing: Signing) -> [f64; 4] {
+    match signing {
+        Signing::Winding => [0.02, 0.04, 0.07, 0.3],
+        _ => [0.06, 0.06, 0.12, 0.9],
+    }
+}
+
 /// The transform proper, for a rule other than `Auto`.
-fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>, DistanceStats)> {
+fn transform(
+    mesh: &Mesh,
+    grid: &Grid,
+    signing: Signing,
+    progress: Progress<'_>,
+) -> Result<(Volume<f32>, DistanceStats)> {
     if mesh.triangles.len() > sign::MAX_TRIANGLES {
         return Err(crate::Error::TooLarge(format!(
             "mesh has {} triangles; at most {} are supported",
@@ -310,7 +362,8 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
             sign::MAX_TRIANGLES
         )));
     }
-    let mut field = Field::new(*grid)?;
+    let [alloc_end, faces_end, zero_end, sweep_end] = phase_ends(signing);
+    let mut field = Field::new_with(*grid, progress.part(0.0, alloc_end))?;
 
     // Winding numbers: the tree over the whole mesh signs; the distance is to the faces that
     // bound the solid {|w| > 1/2}, so surfaces inside it (overlaps, a shell in a shell) leave
@@ -322,7 +375,9 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
     if signing == Signing::Winding {
         let t = Instant::now();
         let fast = FastWinding::new(mesh)?;
-        let (m, dropped) = winding::boundary_faces(&fast, mesh);
+        progress.check()?;
+        let (m, dropped) =
+            winding::boundary_faces_with(&fast, mesh, progress.part(alloc_end, faces_end))?;
         stats.internal_dropped = dropped;
         if dropped > 0 && !m.triangles.is_empty() {
             trimmed = m;
@@ -336,8 +391,12 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
     // The sign rule (mostly sequential) is built while the zero set is found.
     let (signs, band) = rayon::join(
         || sign::SignRule::new(mesh, method),
-        || zero_set::closest_points(mesh, &mut field),
+        || {
+            let part = progress.part(faces_end, zero_end);
+            zero_set::closest_points_with(mesh, &mut field, part)
+        },
     );
+    let band = band?;
     zero_set::sign(mesh, &signs, &mut field, &band);
     stats.zero_set = band.len();
     // Only zero-set samples can be ambiguous.
@@ -347,17 +406,20 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
     let t1 = Instant::now();
     // Only the paper's rule reads the signs that travel with closest points; the others sign
     // every sample afterwards.
+    let sweeps = progress.part(zero_end, sweep_end);
     stats.updates = if signing == Signing::Paper {
-        propagate::propagate(&mut field)
+        propagate::propagate_with(&mut field, sweeps)?
     } else {
-        propagate::propagate_closest(&mut field)
+        propagate::propagate_closest_with(&mut field, sweeps)?
     };
     stats.time_sweep = t1.elapsed();
+    let signing_part = progress.part(sweep_end, 1.0);
     let mut winding_sign = false;
     match signing {
         Signing::Paper => stats.resolved_by_majority = propagate::resolve_signs(&mut field),
         Signing::Pseudonormal | Signing::Auto | Signing::Scalar => {
             signs.sign_from_features(mesh, &mut field, &band);
+            signing_part.report(Stage::Distance, 0.3)?;
             stats.resolved_by_majority = propagate::sign_regions(&mut field, &band);
         }
         Signing::Winding => {
@@ -367,7 +429,8 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
                 None => FastWinding::new(mesh)?,
             };
             let tree = &tree;
-            let (regions, evaluated) = winding::sign_field(tree, &mut field, &band);
+            let (regions, evaluated) =
+                winding::sign_field_with(tree, &mut field, &band, signing_part)?;
             stats.resolved_by_majority = regions;
             stats.winding_evaluations = evaluated;
             stats.time_winding += t2.elapsed();
@@ -386,6 +449,7 @@ fn transform(mesh: &Mesh, grid: &Grid, signing: Signing) -> Result<(Volume<f32>,
             *s = -*s;
         }
     }
+    signing_part.report(Stage::Distance, 1.0)?;
     Ok((field.to_volume(), stats))
 }
 

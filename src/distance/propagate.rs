@@ -2,7 +2,8 @@
 //! rules that follow it.
 
 use super::Field;
-use crate::Grid;
+use crate::progress::{Counter, Progress, Stage};
+use crate::{Grid, Result};
 use rayon::prelude::*;
 
 /// Calls `f` with the linear index of every 26-neighbour of sample `s` inside the grid.
@@ -521,7 +522,8 @@ fn step_plane(cur: Rows, src: RowsRef, ax: &Axes, nx: usize, ny: usize, k: usize
 
 /// One pass over the planes of `rows` (grid planes `k0..`) in increasing z (`up`) or in
 /// decreasing z: each plane first takes from the plane before it (the first one from
-/// `before`, when given), then is swept within itself. Returns the updates.
+/// `before`, when given), then is swept within itself; each plane done is counted in `done`.
+/// Returns the updates.
 #[allow(clippy::too_many_arguments)]
 fn pass(
     rows: &mut Rows,
@@ -531,7 +533,8 @@ fn pass(
     ax: &Axes,
     nx: usize,
     ny: usize,
-) -> u64 {
+    done: &Counter,
+) -> Result<u64> {
     let plane = nx * ny;
     let count = rows.len() / plane;
     let mut u = 0;
@@ -551,8 +554,9 @@ fn pass(
         }
         let mut p = rows.sub(l * plane..(l + 1) * plane);
         u += sweep_plane(&mut p, ax, nx, ny, k0 + l);
+        done.add(1)?;
     }
-    u
+    Ok(u)
 }
 
 /// Propagates closest points from the zero set already in `field` to every sample (paper
@@ -564,23 +568,36 @@ fn pass(
 /// neighbouring half's boundary plane. The two halves run on two threads; the result does
 /// not depend on the thread count. Returns the number of closest-point updates.
 pub fn propagate(field: &mut Field) -> u64 {
-    sweep(field, true)
+    propagate_with(field, Progress::NONE).expect("no progress, no cancel")
+}
+
+/// [`propagate`] reporting each plane swept to `progress`, which can cancel it (the field is
+/// then left part done).
+pub fn propagate_with(field: &mut Field, progress: Progress<'_>) -> Result<u64> {
+    sweep(field, true, progress)
 }
 
 /// [`propagate`] for closest points only: `field.sign` and `field.amb` are left as they are,
 /// for callers that sign every sample afterwards. Closest points, distances, features and
 /// the update count are exactly [`propagate`]'s.
 pub fn propagate_closest(field: &mut Field) -> u64 {
-    sweep(field, false)
+    propagate_closest_with(field, Progress::NONE).expect("no progress, no cancel")
 }
 
-/// [`propagate`], carrying signs or not.
-fn sweep(field: &mut Field, signs: bool) -> u64 {
+/// [`propagate_closest`] reporting to `progress` as [`propagate_with`] does.
+pub fn propagate_closest_with(field: &mut Field, progress: Progress<'_>) -> Result<u64> {
+    sweep(field, false, progress)
+}
+
+/// [`propagate`], carrying signs or not; every plane is swept twice, and each sweep of a
+/// plane is reported.
+fn sweep(field: &mut Field, signs: bool, progress: Progress<'_>) -> Result<u64> {
     let grid = field.grid;
     let [nx, ny, nz] = grid.dims;
     if grid.is_empty() {
-        return 0;
+        return Ok(0);
     }
+    let done = &progress.counter(Stage::Distance, 2 * nz as u64);
     let (o, h) = (grid.origin, grid.h);
     let line = |n: usize, a: usize| {
         (0..n)
@@ -606,19 +623,29 @@ fn sweep(field: &mut Field, signs: bool) -> u64 {
     let m = nz / 2;
     let (mut lo, mut hi) = all.split_mut(m * plane);
     let updates = if m == 0 {
-        pass(&mut hi, 0, true, None, &ax, nx, ny)
+        // One plane: its two sweeps are one.
+        let u = pass(&mut hi, 0, true, None, &ax, nx, ny, done)?;
+        done.add(1)?;
+        u
     } else {
         let (a, b) = rayon::join(
-            || pass(&mut lo, 0, true, None, &ax, nx, ny),
-            || pass(&mut hi, m, false, None, &ax, nx, ny),
+            || pass(&mut lo, 0, true, None, &ax, nx, ny, done),
+            || pass(&mut hi, m, false, None, &ax, nx, ny, done),
         );
+        let (a, b) = (a?, b?);
         let top_of_lo = PlaneCopy::of(&mut lo, (m - 1) * plane..m * plane);
         let bottom_of_hi = PlaneCopy::of(&mut hi, 0..plane);
         let (c, d) = rayon::join(
-            || pass(&mut hi, m, true, Some(top_of_lo.as_ref()), &ax, nx, ny),
-            || pass(&mut lo, 0, false, Some(bottom_of_hi.as_ref()), &ax, nx, ny),
+            || {
+                let top = Some(top_of_lo.as_ref());
+                pass(&mut hi, m, true, top, &ax, nx, ny, done)
+            },
+            || {
+                let bottom = Some(bottom_of_hi.as_ref());
+                pass(&mut lo, 0, false, bottom, &ax, nx, ny, done)
+            },
         );
-        a + b + c + d
+        a + b + c? + d?
     };
     // A sample never reached (no zero set) keeps its infinite closest point. An ambiguous
     // sample stays so only if no sign reached it.
@@ -627,7 +654,7 @@ fn sweep(field: &mut Field, signs: bool) -> u64 {
             *a = *a && s == 0;
         }
     }
-    updates
+    Ok(updates)
 }
 
 /// Gives every sample still without a sign (ambiguous zero-set samples, and samples whose

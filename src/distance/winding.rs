@@ -9,6 +9,7 @@
 //! 0 outside, and a smooth value in between near holes; robust to soups, seams and overlaps.
 
 use crate::geometry::{cross, dot, norm, sub, widen, V3};
+use crate::progress::{Progress, Stage};
 use crate::{Error, Mesh, Result};
 
 /// Leaves hold at most this many triangles.
@@ -175,24 +176,45 @@ impl FastWinding {
 /// moved by a thousandth of its size along ± its normal) are both inside, or both outside, is
 /// left out. Returns the kept mesh (same positions) and how many faces were left out.
 pub fn boundary_faces(tree: &FastWinding, mesh: &Mesh) -> (Mesh, usize) {
+    boundary_faces_with(tree, mesh, Progress::NONE).expect("no progress, no cancel")
+}
+
+/// Winding numbers evaluated between two reports of a parallel loop.
+const CHUNK: usize = 256;
+
+/// [`boundary_faces`] reporting each [`CHUNK`] of faces done to `progress`, which can
+/// cancel it.
+pub fn boundary_faces_with(
+    tree: &FastWinding,
+    mesh: &Mesh,
+    progress: Progress<'_>,
+) -> Result<(Mesh, usize)> {
     use rayon::prelude::*;
-    let keep: Vec<bool> = mesh
+    let done = progress.counter(Stage::Distance, mesh.triangles.len() as u64);
+    let keep = |t: &[u32; 3]| {
+        let [a, b, c] = t.map(|v| widen(mesh.positions[v as usize]));
+        let n = cross(sub(b, a), sub(c, a));
+        let len = norm(n);
+        if len == 0.0 {
+            return true;
+        }
+        let eps = 1e-3 * len.sqrt() / len;
+        let g = [0, 1, 2].map(|k| (a[k] + b[k] + c[k]) / 3.0);
+        let front = [0, 1, 2].map(|k| g[k] + eps * n[k]);
+        let back = [0, 1, 2].map(|k| g[k] - eps * n[k]);
+        (tree.winding_number(front).abs() > 0.5) != (tree.winding_number(back).abs() > 0.5)
+    };
+    let keep: Vec<Vec<bool>> = mesh
         .triangles
-        .par_iter()
-        .map(|t| {
-            let [a, b, c] = t.map(|v| widen(mesh.positions[v as usize]));
-            let n = cross(sub(b, a), sub(c, a));
-            let len = norm(n);
-            if len == 0.0 {
-                return true;
-            }
-            let eps = 1e-3 * len.sqrt() / len;
-            let g = [0, 1, 2].map(|k| (a[k] + b[k] + c[k]) / 3.0);
-            let front = [0, 1, 2].map(|k| g[k] + eps * n[k]);
-            let back = [0, 1, 2].map(|k| g[k] - eps * n[k]);
-            (tree.winding_number(front).abs() > 0.5) != (tree.winding_number(back).abs() > 0.5)
+        .par_chunks(CHUNK)
+        .map(|part| {
+            progress.check()?;
+            let k: Vec<bool> = part.iter().map(keep).collect();
+            done.add(part.len() as u64)?;
+            Ok(k)
         })
-        .collect();
+        .collect::<Result<_>>()?;
+    let keep = keep.concat();
     let triangles: Vec<[u32; 3]> = mesh
         .triangles
         .iter()
@@ -201,13 +223,13 @@ pub fn boundary_faces(tree: &FastWinding, mesh: &Mesh) -> (Mesh, usize) {
         .map(|(t, _)| *t)
         .collect();
     let dropped = mesh.triangles.len() - triangles.len();
-    (
+    Ok((
         Mesh {
             positions: mesh.positions.clone(),
             triangles,
         },
         dropped,
-    )
+    ))
 }
 
 /// A zero-set sample whose `| |w| − ½ |` is below this is not trusted to vote for its region.
@@ -219,16 +241,50 @@ const CONFIDENT: f64 = 0.25;
 /// (it reaches through a hole, so it has no single side) is signed sample by sample. Returns
 /// the samples signed by region and the winding numbers evaluated.
 pub fn sign_field(tree: &FastWinding, field: &mut super::Field, band: &[u32]) -> (usize, usize) {
+    sign_field_with(tree, field, band, Progress::NONE).expect("no progress, no cancel")
+}
+
+/// Samples a region search visits between two reports.
+const VISITS: usize = 1 << 16;
+
+/// [`sign_field`] reporting to `progress`, which can cancel it (the field is then left part
+/// signed): the first half is the band's winding numbers, reported per [`CHUNK`] of them;
+/// the second the samples outside the band, reported per region signed by majority and per
+/// [`CHUNK`] of a region signed sample by sample. (Which regions need winding numbers is
+/// only known once the band has them: a region search is fast, a winding number slow, so
+/// the second half moves in jumps or slowly.)
+pub fn sign_field_with(
+    tree: &FastWinding,
+    field: &mut super::Field,
+    band: &[u32],
+    progress: Progress<'_>,
+) -> Result<(usize, usize)> {
     use super::propagate::for_each_neighbour;
     use rayon::prelude::*;
     let grid = field.grid;
     let [nx, ny, _] = grid.dims;
     let at = |s: usize| grid.position(s % nx, (s / nx) % ny, s / (nx * ny));
-    let band_w: Vec<f64> = band
-        .par_iter()
-        .map(|&s| tree.winding_number(at(s as usize)))
-        .collect();
     let n = grid.len();
+    let band_done = progress
+        .part(0.0, 0.5)
+        .counter(Stage::Distance, band.len() as u64);
+    let done = progress
+        .part(0.5, 1.0)
+        .counter(Stage::Distance, (n - band.len().min(n)) as u64);
+    let evaluate = |part: &[u32], done: &crate::progress::Counter| -> Result<Vec<f64>> {
+        progress.check()?;
+        let w = part
+            .iter()
+            .map(|&s| tree.winding_number(at(s as usize)))
+            .collect();
+        done.add(part.len() as u64)?;
+        Ok(w)
+    };
+    let band_w: Vec<Vec<f64>> = band
+        .par_chunks(CHUNK)
+        .map(|part| evaluate(part, &band_done))
+        .collect::<Result<_>>()?;
+    let band_w = band_w.concat();
     // 0: not in band; 1: band, outside; 2: band, inside; 3: band, not confident.
     let mut class = vec![0u8; n];
     for (&s, &w) in band.iter().zip(&band_w) {
@@ -258,6 +314,9 @@ pub fn sign_field(tree: &FastWinding, field: &mut super::Field, band: &[u32]) ->
         members.clear();
         let (mut outside, mut inside) = (0u64, 0u64);
         while let Some(s) = stack.pop() {
+            if members.len() % VISITS == VISITS - 1 {
+                done.add(0)?;
+            }
             members.push(s as u32);
             for_each_neighbour(&grid, s, |t| match class[t] {
                 0 if !visited[t] => {
@@ -276,24 +335,19 @@ pub fn sign_field(tree: &FastWinding, field: &mut super::Field, band: &[u32]) ->
                 field.sign[s as usize] = v;
             }
             by_region += members.len();
+            done.add(members.len() as u64)?;
         } else {
-            let signs: Vec<i8> = members
-                .par_iter()
-                .map(|&s| {
-                    if tree.winding_number(at(s as usize)).abs() > 0.5 {
-                        -1
-                    } else {
-                        1
-                    }
-                })
-                .collect();
-            for (&s, v) in members.iter().zip(signs) {
-                field.sign[s as usize] = v;
+            let w: Vec<Vec<f64>> = members
+                .par_chunks(CHUNK)
+                .map(|part| evaluate(part, &done))
+                .collect::<Result<_>>()?;
+            for (&s, w) in members.iter().zip(w.iter().flatten()) {
+                field.sign[s as usize] = if w.abs() > 0.5 { -1 } else { 1 };
             }
             evaluated += members.len();
         }
     }
-    (by_region, evaluated)
+    Ok((by_region, evaluated))
 }
 
 fn empty_node() -> Node {

@@ -3,7 +3,8 @@
 use super::sign::{decode_feature, feature_code, Sign, SignRule};
 use super::Field;
 use crate::geometry::{closest_point_triangle, cross, dist2, dot, sub, widen};
-use crate::Mesh;
+use crate::progress::{Progress, Stage};
+use crate::{Mesh, Result};
 use rayon::prelude::*;
 
 /// Planes of samples per slab task.
@@ -27,11 +28,21 @@ pub fn initialise(mesh: &Mesh, rule: &SignRule, field: &mut Field) -> Vec<u32> {
 /// the zero set, without signs (so that the sign rule can be built meanwhile). Returns the
 /// zero-set samples in increasing index order.
 pub fn closest_points(mesh: &Mesh, field: &mut Field) -> Vec<u32> {
+    closest_points_with(mesh, field, Progress::NONE).expect("no progress, no cancel")
+}
+
+/// [`closest_points`] reporting each slab done to `progress`, which can cancel it (the field
+/// is then left part done).
+pub fn closest_points_with(
+    mesh: &Mesh,
+    field: &mut Field,
+    progress: Progress<'_>,
+) -> Result<Vec<u32>> {
     let grid = field.grid;
     let band2 = 3.0 * grid.h * grid.h;
     let [nx, ny, nz] = grid.dims;
     if grid.is_empty() {
-        return Vec::new();
+        return Ok(Vec::new());
     }
     let corners = |t: usize| mesh.triangles[t].map(|v| widen(mesh.positions[v as usize]));
     // Sample box of each triangle: lo[ax]..=hi[ax].
@@ -77,6 +88,7 @@ pub fn closest_points(mesh: &Mesh, field: &mut Field) -> Vec<u32> {
     let plane = nx * ny;
     let chunk = plane * SLAB;
     let [cx, cy, cz] = &mut field.cp;
+    let done = progress.counter(Stage::Distance, slabs as u64);
     let parts: Vec<Vec<u32>> = (
         field.d2.par_chunks_mut(chunk),
         cx.par_chunks_mut(chunk),
@@ -87,6 +99,7 @@ pub fn closest_points(mesh: &Mesh, field: &mut Field) -> Vec<u32> {
         .into_par_iter()
         .enumerate()
         .map(|(slab, (d2s, cxs, cys, czs, features))| {
+            progress.check()?;
             let k0 = slab * SLAB;
             let k1 = k0 + d2s.len() / plane; // exclusive
             let base = k0 * plane;
@@ -124,11 +137,12 @@ pub fn closest_points(mesh: &Mesh, field: &mut Field) -> Vec<u32> {
                     }
                 }
             }
+            done.add(1)?;
             let zero = in_set.iter().enumerate().filter(|(_, &q)| q);
-            zero.map(|(idx, _)| (base + idx) as u32).collect()
+            Ok(zero.map(|(idx, _)| (base + idx) as u32).collect())
         })
-        .collect();
-    parts.concat()
+        .collect::<Result<_>>()?;
+    Ok(parts.concat())
 }
 
 /// The second half of [`initialise`]: signs the zero-set samples `zero` by `rule` from the

@@ -19,6 +19,7 @@ pub mod topology;
 
 pub use topology::{topology, Topology};
 
+use crate::progress::{Progress, Stage};
 use crate::volume::Volume;
 use crate::{Error, Mesh, Result};
 use rayon::prelude::*;
@@ -48,6 +49,16 @@ pub fn try_extract_mesh_at(vol: &Volume<f32>, iso: f32) -> Result<Mesh> {
     try_extract_mesh_placed(vol, iso, Placement::Compensated)
 }
 
+/// [`try_extract_mesh_at`] reporting to `progress` ([`Stage::Surface`]) per slab of planes and
+/// before the compensation, which can cancel it ([`Error::Cancelled`]).
+pub fn try_extract_mesh_at_with(
+    vol: &Volume<f32>,
+    iso: f32,
+    progress: Progress<'_>,
+) -> Result<Mesh> {
+    try_extract_mesh_placed_with(vol, iso, Placement::Compensated, progress)
+}
+
 /// Where on its cut edge a vertex goes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Placement {
@@ -65,6 +76,16 @@ pub enum Placement {
 
 /// [`try_extract_mesh_at`] with the vertex placement chosen.
 pub fn try_extract_mesh_placed(vol: &Volume<f32>, iso: f32, place: Placement) -> Result<Mesh> {
+    try_extract_mesh_placed_with(vol, iso, place, Progress::NONE)
+}
+
+/// [`try_extract_mesh_placed`] reporting as [`try_extract_mesh_at_with`] does.
+pub fn try_extract_mesh_placed_with(
+    vol: &Volume<f32>,
+    iso: f32,
+    place: Placement,
+    progress: Progress<'_>,
+) -> Result<Mesh> {
     let grid = vol.grid;
     let n = grid.checked_len()?;
     let [nx, ny, nz] = grid.dims;
@@ -87,9 +108,21 @@ pub fn try_extract_mesh_placed(vol: &Volume<f32>, iso: f32, place: Placement) ->
         return Ok(Mesh::default());
     }
     let chunk = nz.div_ceil(8 * rayon::current_num_threads()).max(8);
+    // The cells, then the vertices' compensation (about a third of the time).
+    let compensated = if place == Placement::Compensated {
+        0.7
+    } else {
+        1.0
+    };
+    let done = (progress.part(0.0, compensated)).counter(Stage::Surface, nz.div_ceil(chunk) as u64);
     let chunks: Vec<Chunk> = (0..nz.div_ceil(chunk))
         .into_par_iter()
-        .map(|c| extract_chunk(vol, iso, place, c * chunk, ((c + 1) * chunk).min(nz)))
+        .map(|c| {
+            progress.check()?;
+            let out = extract_chunk(vol, iso, place, c * chunk, ((c + 1) * chunk).min(nz))?;
+            done.add(1)?;
+            Ok(out)
+        })
         .collect::<Result<_>>()?;
 
     // Chunk-local vertex numbers become global: add the vertices of the chunks before.
@@ -125,8 +158,10 @@ pub fn try_extract_mesh_placed(vol: &Volume<f32>, iso: f32, place: Placement) ->
         triangles,
     };
     if place == Placement::Compensated {
+        progress.report(Stage::Surface, compensated)?;
         compensate::compensate(&mut mesh, vol, iso);
     }
+    progress.report(Stage::Surface, 1.0)?;
     Ok(mesh)
 }
 

@@ -23,6 +23,8 @@ use rayon::prelude::*;
 
 use super::estimate;
 use super::layout::{Layout, Step};
+use crate::progress::{Progress, Stage};
+use crate::Result;
 
 /// `⌊(a + b) / 2⌋`, exact for all `i32` (no widening: `a = 2a' + r`, `b = 2b' + s` give
 /// `a' + b' + (r & s)`), so the compiler can keep eight or sixteen lanes per vector.
@@ -382,17 +384,54 @@ fn apply_step(data: &mut [i32], dims: [usize; 3], step: Step, inverse: bool, est
 /// runs fused with it ([`plane_steps`]). The result is that of the steps one by one. An
 /// inverse estimates before step `j` within `est[j]` when `est` is not empty.
 fn run_steps(data: &mut [i32], dims: [usize; 3], steps: &[Step], inverse: bool, est: &[i32]) {
+    run_steps_with(
+        data,
+        dims,
+        steps,
+        inverse,
+        est,
+        Progress::NONE,
+        Stage::Transform,
+    )
+    .expect("no progress, no cancel")
+}
+
+/// [`run_steps`] reporting to `progress` after each step (or fused pair), each step's share
+/// of the work the samples of its extent; the callback can cancel it (the data is then left
+/// part transformed).
+fn run_steps_with(
+    data: &mut [i32],
+    dims: [usize; 3],
+    steps: &[Step],
+    inverse: bool,
+    est: &[i32],
+    progress: Progress<'_>,
+    stage: Stage,
+) -> Result<()> {
     let fusable = |x: Step, y: Step| x.axis == 0 && y.axis == 1 && !x.extent.contains(&0);
     let est = |j: usize| est.get(j).copied().unwrap_or(0);
+    let work = |s: &[Step]| {
+        s.iter()
+            .map(|s| s.extent.iter().product::<usize>() as f64)
+            .sum()
+    };
+    let total: f64 = work(steps);
+    let mut done = 0.0;
+    let mut report = |s: &[Step]| {
+        done += work(s);
+        progress.report(stage, done / total.max(1.0))
+    };
     if inverse {
         let mut j = steps.len();
         while j > 0 {
             if j >= 2 && fusable(steps[j - 2], steps[j - 1]) {
                 let e = [est(j - 2), est(j - 1)];
                 plane_steps(data, dims, Some(steps[j - 2]), Some(steps[j - 1]), true, e);
+                report(&steps[j - 2..j])?;
                 j -= 2;
             } else {
                 apply_step(data, dims, steps[j - 1], true, est(j - 1));
+                report(&steps[j - 1..j])?;
                 j -= 1;
             }
         }
@@ -408,13 +447,16 @@ fn run_steps(data: &mut [i32], dims: [usize; 3], steps: &[Step], inverse: bool, 
                     false,
                     [0, 0],
                 );
+                report(&steps[j..j + 2])?;
                 j += 2;
             } else {
                 apply_step(data, dims, steps[j], false, 0);
+                report(&steps[j..j + 1])?;
                 j += 1;
             }
         }
     }
+    Ok(())
 }
 
 fn check_len(len: usize, dims: [usize; 3]) {
@@ -433,6 +475,25 @@ fn check_len(len: usize, dims: [usize; 3]) {
 pub fn forward(coeffs: &mut [i32], layout: &Layout) {
     check_len(coeffs.len(), layout.dims);
     run_steps(coeffs, layout.dims, &layout.steps, false, &[]);
+}
+
+/// [`forward`] reporting to `progress` ([`Stage::Transform`]) after each step, which can
+/// cancel it ([`crate::Error::Cancelled`]; `coeffs` is then left part transformed).
+///
+/// # Panics
+/// As [`forward`].
+pub fn forward_with(coeffs: &mut [i32], layout: &Layout, progress: Progress<'_>) -> Result<()> {
+    check_len(coeffs.len(), layout.dims);
+    let steps = &layout.steps;
+    run_steps_with(
+        coeffs,
+        layout.dims,
+        steps,
+        false,
+        &[],
+        progress,
+        Stage::Transform,
+    )
 }
 
 /// The full inverse transform, in place: undoes every step of `layout`, last first.
@@ -499,7 +560,7 @@ pub fn inverse_block(block: &mut [i32], layout: &Layout, level: usize) -> [usize
 /// # Panics
 /// As [`inverse_to`].
 pub fn inverse_into(coeffs: Vec<i32>, layout: &Layout, level: usize) -> (Vec<i32>, [usize; 3]) {
-    inverse_into_with(coeffs, layout, level, &[])
+    inverse_into_with(coeffs, layout, level, &[], Progress::NONE).expect("no progress, no cancel")
 }
 
 /// [`inverse_into`], estimating before each step `j` the zero entries of subband `j` within
@@ -513,28 +574,62 @@ pub fn inverse_into_estimated(
     level: usize,
     bound: &[i32],
 ) -> (Vec<i32>, [usize; 3]) {
+    inverse_into_estimated_with(coeffs, layout, level, bound, Progress::NONE)
+        .expect("no progress, no cancel")
+}
+
+/// [`inverse_into_estimated`] reporting to `progress` ([`Stage::Decoding`]) after each step,
+/// which can cancel it ([`crate::Error::Cancelled`]).
+///
+/// # Panics
+/// As [`inverse_into_estimated`].
+pub fn inverse_into_estimated_with(
+    coeffs: Vec<i32>,
+    layout: &Layout,
+    level: usize,
+    bound: &[i32],
+    progress: Progress<'_>,
+) -> Result<(Vec<i32>, [usize; 3])> {
     let first = first_step(layout, level);
-    inverse_into_with(coeffs, layout, level, &bound[first..layout.len()])
+    inverse_into_with(coeffs, layout, level, &bound[first..layout.len()], progress)
 }
 
 /// [`inverse_into`] with the estimate bounds `est` of the steps from `3·level` on (empty:
-/// none).
+/// none), reporting after each step.
 fn inverse_into_with(
     mut coeffs: Vec<i32>,
     layout: &Layout,
     level: usize,
     est: &[i32],
-) -> (Vec<i32>, [usize; 3]) {
+    progress: Progress<'_>,
+) -> Result<(Vec<i32>, [usize; 3])> {
     check_len(coeffs.len(), layout.dims);
     let first = first_step(layout, level);
+    let stage = Stage::Decoding;
     if first == 0 {
-        run_steps(&mut coeffs, layout.dims, &layout.steps, true, est);
-        return (coeffs, layout.dims);
+        run_steps_with(
+            &mut coeffs,
+            layout.dims,
+            &layout.steps,
+            true,
+            est,
+            progress,
+            stage,
+        )?;
+        return Ok((coeffs, layout.dims));
     }
     let mut out = block_at(&coeffs, layout, level);
     let e = layout.extent_after(first);
-    run_steps(&mut out, e, &layout.steps[first..], true, est);
-    (out, e)
+    run_steps_with(
+        &mut out,
+        e,
+        &layout.steps[first..],
+        true,
+        est,
+        progress,
+        stage,
+    )?;
+    Ok((out, e))
 }
 
 /// The first step a decode to `level` undoes down to: `3·level`.
