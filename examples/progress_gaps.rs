@@ -165,6 +165,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         encode_mesh_with(&mesh, &opts, Progress::NONE)?;
         t.elapsed()
     };
+    println!(
+        "{name} r{res} encode without progress: {:.3} s",
+        encode_s.as_secs_f64()
+    );
     let mut worst = Duration::ZERO;
     let mut all_cancelled = true;
     for c in 0..cancels {
