@@ -1615,9 +1615,8 @@ fn decode_one(
             let decoded = d.decode_with_progress(budget, level as usize, p.part(0.0, split))?;
             let mesh = if want_mesh {
                 let s = p.part(split, 1.0);
-                s.report(Stage::Surface, 0.0)?;
                 let iso = d.surface_iso(decoded.volume.grid.h);
-                let m = libsdv::surface::try_extract_mesh_at(&decoded.volume, iso)?;
+                let m = libsdv::surface::try_extract_mesh_at_with(&decoded.volume, iso, s)?;
                 s.report(Stage::Surface, 1.0)?;
                 Some(m)
             } else {
