@@ -626,10 +626,7 @@ impl Decoder {
                 ((n - off).min(payload.len()), None)
             }
         };
-        let entropy = match h.entropy {
-            header::ENTROPY_RAW_DEFLATE => Entropy::RawDeflate,
-            _ => Entropy::Arithmetic,
-        };
+        let entropy = Entropy::from_u8(h.entropy)?;
         let weights: Vec<u8> = self.read.file.subbands.iter().map(|s| s.weight).collect();
         let ends: Vec<usize> = self
             .read

@@ -26,6 +26,20 @@ pub enum Entropy {
     RawDeflate,
 }
 
+impl Entropy {
+    /// The coder of a HEAD `entropy` byte (spec §5): 0 arithmetic, 1 raw bits and deflate;
+    /// any other value is NotSupported, never a guess.
+    pub fn from_u8(code: u8) -> crate::Result<Entropy> {
+        match code {
+            crate::format::header::ENTROPY_ARITHMETIC => Ok(Entropy::Arithmetic),
+            crate::format::header::ENTROPY_RAW_DEFLATE => Ok(Entropy::RawDeflate),
+            c => Err(crate::Error::NotSupported(format!(
+                "HEAD entropy coder {c} (known: 0 arithmetic, 1 raw+deflate; spec §5)"
+            ))),
+        }
+    }
+}
+
 /// What [`encode`] does.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct CoderOptions {

@@ -680,3 +680,15 @@ fn distance_prediction_pays_on_a_thresholded_field() {
     .unwrap();
     assert_eq!(d.coeffs, e.coeffs);
 }
+
+#[test]
+fn entropy_codes_are_known_or_refused() {
+    assert_eq!(Entropy::from_u8(0).unwrap(), Entropy::Arithmetic);
+    assert_eq!(Entropy::from_u8(1).unwrap(), Entropy::RawDeflate);
+    for c in [2u8, 7, 255] {
+        match Entropy::from_u8(c) {
+            Err(crate::Error::NotSupported(m)) => assert!(m.contains(&c.to_string()), "{m}"),
+            other => panic!("entropy {c}: {other:?}"),
+        }
+    }
+}

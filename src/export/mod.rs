@@ -1,5 +1,5 @@
 //! Writing distance volumes, meshes and pictures for other tools: NRRD and EXR volumes and
-//! slices, glTF meshes, PNG slices, shaded renders, contact sheets and line plots.
+//! slices, glTF meshes, PNG slices, shaded renders and contact sheets.
 
 pub mod canvas;
 pub mod exr;
@@ -7,7 +7,6 @@ pub mod font;
 pub mod gltf;
 pub mod lod;
 pub mod nrrd;
-pub mod plot;
 pub mod render;
 pub mod slice;
 
