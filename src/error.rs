@@ -21,6 +21,20 @@ pub enum Error {
     /// A request that would exceed a limit (memory, dimensions) before anything is allocated.
     #[error("too large: {0}")]
     TooLarge(String),
+    /// A file that ends before its payload starts (spec §8.1): of the spec's class Invalid, but
+    /// its own kind, so that a reader fed bytes as they arrive can ask for more.
+    #[error(
+        "file is {have} bytes, shorter than its header (it ends inside {inside}): at least \
+         {need} bytes are needed before the payload starts"
+    )]
+    Truncated {
+        /// Bytes present.
+        have: usize,
+        /// A lower bound on the bytes before the payload (spec §8.1).
+        need: usize,
+        /// Where the bytes end: the signature or a chunk, named.
+        inside: String,
+    },
     /// A long call stopped because its progress callback asked it to
     /// ([`crate::progress`]); it returns nothing.
     #[error("cancelled by the progress callback")]

@@ -27,7 +27,7 @@ fn manifest() -> Value {
 
 fn class(e: &Error) -> &'static str {
     match e {
-        Error::Invalid(_) => "Invalid",
+        Error::Invalid(_) | Error::Truncated { .. } => "Invalid",
         Error::NotSupported(_) => "NotSupported",
         Error::TooLarge(_) => "TooLarge",
         Error::Io { .. } => "Io",

@@ -295,7 +295,7 @@ impl From<Error> for Fail {
     fn from(e: Error) -> Fail {
         let status = match &e {
             Error::Io { .. } => SDV_ERR_IO,
-            Error::Invalid(_) => SDV_ERR_INVALID,
+            Error::Invalid(_) | Error::Truncated { .. } => SDV_ERR_INVALID,
             Error::NotSupported(_) => SDV_ERR_NOT_SUPPORTED,
             Error::TooLarge(_) => SDV_ERR_TOO_LARGE,
             Error::Cancelled => SDV_ERR_CANCELLED,
@@ -1203,7 +1203,7 @@ pub unsafe extern "C" fn sdv_buffer_free(buf: *mut sdv_buffer) {
 
 /// True for the format's error for a prefix that ends before the payload starts.
 fn is_short(e: &Error) -> bool {
-    matches!(e, Error::Invalid(m) if m.contains("shorter than its header"))
+    matches!(e, Error::Truncated { .. })
 }
 
 /// A lower bound on the header length of the file `bytes` begins (spec/SDV.md §4, §8.1), from

@@ -136,10 +136,11 @@ impl State {
 
 /// The error for a file that ends before its payload starts (spec §8.1).
 fn short(have: usize, need: usize, inside: &str) -> Error {
-    Error::invalid(format!(
-        "file is {have} bytes, shorter than its header (it ends inside {inside}): at least \
-         {need} bytes are needed before the payload starts"
-    ))
+    Error::Truncated {
+        have,
+        need,
+        inside: inside.to_string(),
+    }
 }
 
 /// Reads a whole or truncated `.sdv` file (spec §8.1): a file cut anywhere inside DATA reads

@@ -156,17 +156,17 @@ fn every_prefix_is_truncated_or_short() {
     for n in 0..=bytes.len() {
         let prefix = &bytes[..n];
         if n < off {
-            let m = match read(prefix) {
-                Err(Error::Invalid(m)) => m,
-                other => panic!("prefix {n}: {other:?}"),
+            let e = read(prefix).err();
+            let Some(Error::Truncated { have, need, .. }) = e else {
+                panic!("prefix {n}: {e:?}");
             };
+            let m = e.as_ref().map(|e| e.to_string()).unwrap_or_default();
             assert!(m.contains("shorter than its header"), "prefix {n}: {m}");
-            let need: usize = m
-                .split("at least ")
-                .nth(1)
-                .and_then(|s| s.split(' ').next())
-                .and_then(|s| s.parse().ok())
-                .unwrap_or_else(|| panic!("prefix {n}: no byte count in {m}"));
+            assert!(
+                m.contains(&format!("at least {need} bytes")),
+                "prefix {n}: {m}"
+            );
+            assert_eq!(have, n, "prefix {n}");
             assert!(
                 need > n && need <= off,
                 "prefix {n}: need {need}, header {off}"
@@ -357,7 +357,12 @@ fn chunk_lengths() {
     c.insert(3, (ChunkTag(*b"thmb"), vec![1; 100]));
     let b = build(&c);
     let at = chunk_offset(&b, ChunkTag(*b"thmb"));
-    invalid(&b[..at + 50], "shorter than its header");
+    match read(&b[..at + 50]) {
+        Err(e @ Error::Truncated { .. }) => {
+            assert!(e.to_string().contains("shorter than its header"), "{e}")
+        }
+        other => panic!("expected Truncated, got {other:?}"),
+    }
     // A 32 MiB ancillary chunk is over the limit.
     let mut b = good.clone();
     let at = chunk_offset(&b, META);

@@ -239,6 +239,7 @@ pub(crate) fn named(path: &Path, e: Error) -> Error {
     let p = path.display().to_string();
     match e {
         Error::Invalid(m) if !m.contains(&p) => Error::Invalid(format!("{p}: {m}")),
+        e @ Error::Truncated { .. } => Error::Invalid(format!("{p}: {e}")),
         Error::TooLarge(m) if !m.contains(&p) => Error::TooLarge(format!("{p}: {m}")),
         Error::NotSupported(m) if !m.contains(&p) => Error::NotSupported(format!("{p}: {m}")),
         other => other,
