@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# The streaming measurement of issue 23: builds bench/stream.c against the C library
+# (cargo's cdylib in target/release, from ffi/sdv.h) and runs it.
+# Usage: bench/stream.sh [FILE.sdv] [PIECE]   (default /tmp/ref/horse256.sdv, 1024-byte pieces)
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+root="$here/.."
+# SDV_NO_BUILD=1 runs against the library already built.
+if [ -z "${SDV_NO_BUILD:-}" ]; then (cd "$root" && cargo build --release -q -p sdv-ffi); fi
+lib="${CARGO_TARGET_DIR:-$root/target}/release"
+out="$(mktemp -d)"
+trap 'rm -rf "$out"' EXIT
+# cargo's cdylib carries the SONAME libsdv.so.1 (ffi/build.rs): link it under that name.
+ln -s "$lib/libsdv.so" "$out/libsdv.so.1"
+cc -O2 -std=c99 -D_POSIX_C_SOURCE=200809L -Wall -Wextra -I"$root/ffi" -o "$out/stream" \
+    "$here/stream.c" "$out/libsdv.so.1" -Wl,-rpath,"$out"
+"$out/stream" "${1:-/tmp/ref/horse256.sdv}" "${2:-1024}"
