@@ -8,9 +8,16 @@
 //! [`Pass::end`] is an exact truncation point; any byte prefix decodes, to the last decision
 //! that the prefix determines.
 
+mod contexts;
+mod harness;
+mod passes;
+mod prediction;
 pub mod range;
 mod raw;
-mod spiht;
+mod resume;
+mod tree;
+
+pub use resume::Resumable;
 
 use crate::progress::Progress;
 use crate::wavelet::Layout;
@@ -185,7 +192,7 @@ pub fn encode_with(
     progress: Progress<'_>,
 ) -> Result<Encoded> {
     let weights = band_weights(&opts.weights, layout)?;
-    let tree = spiht::Tree::new(layout)?;
+    let tree = tree::Tree::new(layout)?;
     if coeffs.len() != tree.len() {
         return Err(Error::invalid(format!(
             "coder: {} coefficients for a {}x{}x{} layout",
@@ -199,11 +206,11 @@ pub fn encode_with(
     match opts.entropy {
         Entropy::Arithmetic => {
             let sink = range::Encoder::new();
-            spiht::encode(&tree, coeffs, &weights, opts.scale, sink, max, progress)
+            passes::encode(&tree, coeffs, &weights, opts.scale, sink, max, progress)
         }
         Entropy::RawDeflate => {
             let sink = raw::Sink::new();
-            spiht::encode(&tree, coeffs, &weights, 0, sink, max, progress)
+            passes::encode(&tree, coeffs, &weights, 0, sink, max, progress)
         }
     }
 }
@@ -253,40 +260,10 @@ pub fn decode_with(
     max_passes: Option<usize>,
     progress: Progress<'_>,
 ) -> Result<Decoded> {
-    if top_plane > 31 {
-        return Err(Error::invalid(format!(
-            "coder: top bit plane {top_plane} exceeds 31"
-        )));
-    }
-    let weights = band_weights(weights, layout)?;
-    let tree = spiht::Tree::new(layout)?;
-    let max_passes = max_passes.unwrap_or(usize::MAX);
-    // Each pass's work: its bytes present (a pass past the listed ones or the data, little).
-    let present = |k: usize| ends.get(k).map_or(payload.len(), |&e| e.min(payload.len()));
-    let work: Vec<f64> = (0..pass_count(top_plane).min(max_passes))
-        .map(|k| {
-            let lo = if k == 0 { 0 } else { present(k - 1) };
-            present(k).saturating_sub(lo) as f64 + 16.0
-        })
-        .collect();
-    match entropy {
-        Entropy::Arithmetic => {
-            let mut src = range::Decoder::new(payload, ends);
-            spiht::decode(
-                &tree, top_plane, &weights, scale, &mut src, max_passes, progress, &work,
-            )
-        }
-        Entropy::RawDeflate => {
-            // No plane codes more than 6 decisions per coefficient (LIP: significance and
-            // sign; LIS: set bit, child significance and sign; refinement): inflate no more.
-            let per_plane = tree.len().saturating_mul(6).saturating_add(64) / 8 + 4;
-            let cap = per_plane.saturating_mul(top_plane as usize + 1);
-            let mut src = raw::Source::new(payload, cap);
-            spiht::decode(
-                &tree, top_plane, &weights, 0, &mut src, max_passes, progress, &work,
-            )
-        }
-    }
+    let mut d = Resumable::new(layout, top_plane, weights, scale, entropy)?;
+    d.limit(max_passes.unwrap_or(usize::MAX));
+    d.advance(payload, ends, progress)?;
+    Ok(d.into_decoded())
 }
 
 #[cfg(test)]

@@ -196,6 +196,37 @@ impl Encoder {
     }
 }
 
+/// The registers of a [`Decoder`], detached from the data (spec/SDV.md §13.9: `code`,
+/// `range`, `pos`, `missing`), so that a decoder can stop at an undetermined decision and
+/// resume over a longer prefix of the same data ([`Decoder::resume`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Registers {
+    pos: usize,
+    code: u32,
+    range: u32,
+    missing: u32,
+    /// The last four bytes read (padding included), the latest lowest.
+    window: u32,
+    started: bool,
+    used: usize,
+    /// The index of the current segment.
+    segment: usize,
+}
+
+impl Registers {
+    /// The registers at the start of the data.
+    pub const START: Registers = Registers {
+        pos: 0,
+        code: 0,
+        range: u32::MAX,
+        missing: 0,
+        window: 0,
+        started: false,
+        used: 0,
+        segment: 0,
+    };
+}
+
 /// Range decoder over a (possibly truncated) sequence of segments.
 #[derive(Debug)]
 pub struct Decoder<'a> {
@@ -219,18 +250,70 @@ impl<'a> Decoder<'a> {
     /// A decoder at the start of `data`, whose segments end at `ends` (then run on to the
     /// end of the data).
     pub fn new(data: &'a [u8], ends: &'a [usize]) -> Decoder<'a> {
-        Decoder {
+        Decoder::resume(data, ends, Registers::START)
+    }
+
+    /// The decoder whose registers are `regs`, taken from a decoder of a shorter prefix of
+    /// `data` with the same `ends` ([`Decoder::registers`]); it continues as a decoder of
+    /// `data` from the start would at that decision.
+    ///
+    /// The bytes that the shorter prefix read as padding are the last `missing` read, at
+    /// `pos − missing .. pos`, the low bytes of `code` and of `window`, read as 0. With
+    /// `data` they are the data's bytes (or known zeros past the segment's end): adding their
+    /// value to `code` and `window` gives the registers of the longer prefix, since every
+    /// step since they were read (subtracting `bound`, shifting by a byte modulo 2^32) is
+    /// the same on both and commutes with the addition modulo 2^32; `missing` becomes the
+    /// count of those still past the data (0 once the data holds the whole segment). `used`
+    /// is unchanged: the need of a determined decision does not depend on the prefix
+    /// (spec/SDV.md §13.11 and [`Decoder::bytes_used`]). For a corrupted payload (where a
+    /// longer prefix may decide a decision otherwise) the result is meaningless but safe.
+    pub fn resume(data: &'a [u8], ends: &'a [usize], regs: Registers) -> Decoder<'a> {
+        let end = ends.get(regs.segment).copied().unwrap_or(usize::MAX);
+        let mut d = Decoder {
             data,
-            pos: 0,
-            code: 0,
-            range: u32::MAX,
-            missing: 0,
-            window: 0,
-            started: false,
-            used: 0,
+            pos: regs.pos,
+            code: regs.code,
+            range: regs.range,
+            missing: regs.missing,
+            window: regs.window,
+            started: regs.started,
+            used: regs.used,
             ends,
-            segment: 0,
-            end: ends.first().copied().unwrap_or(usize::MAX),
+            segment: regs.segment,
+            end,
+        };
+        if d.started && d.missing > 0 {
+            let m = d.missing as usize;
+            let mut patch = 0u32;
+            for p in d.pos.saturating_sub(m)..d.pos {
+                let b = match data.get(p) {
+                    Some(&b) if p < end => b as u32,
+                    _ => 0,
+                };
+                patch = (patch << 8) | b;
+            }
+            d.code = d.code.wrapping_add(patch);
+            d.window = d.window.wrapping_add(patch);
+            d.missing = if data.len() >= end {
+                0
+            } else {
+                (m.min(d.pos.saturating_sub(data.len()))) as u32
+            };
+        }
+        d
+    }
+
+    /// The registers, to resume with later ([`Decoder::resume`]).
+    pub fn registers(&self) -> Registers {
+        Registers {
+            pos: self.pos,
+            code: self.code,
+            range: self.range,
+            missing: self.missing,
+            window: self.window,
+            started: self.started,
+            used: self.used,
+            segment: self.segment,
         }
     }
 

@@ -36,7 +36,7 @@ impl Sink {
     }
 }
 
-impl super::spiht::Sink for Sink {
+impl super::passes::Sink for Sink {
     #[inline]
     fn put(&mut self, bit: bool, _ctx: &mut Context) {
         self.pass_bits = true;
@@ -141,7 +141,19 @@ impl<'a> Source<'a> {
     }
 }
 
-impl super::spiht::Source for Source<'_> {
+impl Source<'_> {
+    /// Continue at decision bit `bit` (of an earlier [`Source`] of a shorter prefix).
+    pub(crate) fn seek(&mut self, bit: usize) {
+        self.pos = bit;
+    }
+
+    /// The next decision bit.
+    pub(crate) fn bit(&self) -> usize {
+        self.pos
+    }
+}
+
+impl super::passes::Source for Source<'_> {
     #[inline]
     fn get(&mut self, _ctx: &mut Context) -> Option<bool> {
         let byte = *self.bits.get(self.pos >> 3)?;

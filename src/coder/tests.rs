@@ -692,3 +692,99 @@ fn entropy_codes_are_known_or_refused() {
         }
     }
 }
+
+/// Feeds `e`'s payload to a [`Resumable`] in pieces from `rng` (runs of 1-byte pieces, pieces
+/// ending at and next to the pass ends, and larger ones) and checks after every piece that
+/// it holds what a one-shot [`decode`] of the bytes so far returns, in every field.
+fn check_resumable(e: &Encoded, l: &Layout, w: &[u8], scale: u32, ent: Entropy, rng: &mut Rng) {
+    let ends = e.ends();
+    let n = e.payload.len();
+    let mut cuts: Vec<usize> = Vec::new();
+    let mut at = 0;
+    while at < n {
+        let step = match rng.below(6) {
+            0 | 1 => 1,
+            2 => 1 + rng.below(8) as usize,
+            3 => {
+                // To the next pass end, or one before or past it.
+                let next = ends.iter().copied().find(|&x| x > at).unwrap_or(n);
+                (next + rng.below(3) as usize).saturating_sub(at + 1).max(1)
+            }
+            _ => 1 + rng.below((n / 8).max(2) as u64) as usize,
+        };
+        at = (at + step).min(n);
+        cuts.push(at);
+    }
+    let mut r = Resumable::new(l, e.top_plane, w, scale, ent).unwrap();
+    let fresh = r.decoded();
+    let none = decode(&[], &ends, l, e.top_plane, w, scale, ent, None).unwrap();
+    assert_eq!(fresh, none);
+    for &cut in &cuts {
+        let prefix = &e.payload[..cut];
+        r.advance(prefix, &ends, crate::progress::Progress::NONE)
+            .unwrap();
+        let want = decode(prefix, &ends, l, e.top_plane, w, scale, ent, None).unwrap();
+        let got = r.decoded();
+        assert_eq!(
+            got.bytes_used, want.bytes_used,
+            "bytes used at {cut} of {n}"
+        );
+        assert_eq!(got.passes_complete, want.passes_complete, "passes at {cut}");
+        assert_eq!(got.complete, want.complete, "complete at {cut}");
+        assert!(got.coeffs == want.coeffs, "coefficients at {cut} of {n}");
+    }
+    // Pushing the same bytes again changes nothing; a shorter payload starts again.
+    r.advance(&e.payload, &ends, crate::progress::Progress::NONE)
+        .unwrap();
+    let all = decode(&e.payload, &ends, l, e.top_plane, w, scale, ent, None).unwrap();
+    assert_eq!(r.decoded(), all);
+    let half = &e.payload[..n / 2];
+    r.advance(half, &ends, crate::progress::Progress::NONE)
+        .unwrap();
+    let want = decode(half, &ends, l, e.top_plane, w, scale, ent, None).unwrap();
+    assert_eq!(r.decoded(), want);
+    assert!(r.memory() > 4 * l.dims.iter().product::<usize>());
+}
+
+#[test]
+fn resumable_decoder_matches_one_shot_decodes_of_every_piece() {
+    let mut rng = Rng::new(23);
+    for (k, l) in layouts().iter().enumerate() {
+        let c = if k % 2 == 0 {
+            synth(l, k as u64, 300)
+        } else {
+            shell(l, k as u64)
+        };
+        for ent in [Entropy::Arithmetic, Entropy::RawDeflate] {
+            let e = encode(&c, l, &opts(ent)).unwrap();
+            check_resumable(&e, l, &[], SCALE, ent, &mut rng);
+        }
+        // Without the distance prediction, and with weights.
+        let e = encode(&c, l, &CoderOptions::default()).unwrap();
+        check_resumable(&e, l, &[], 0, Entropy::Arithmetic, &mut rng);
+        let w: Vec<u8> = (0..=l.len()).map(|j| (j % 3) as u8).collect();
+        let o = CoderOptions {
+            weights: w.clone(),
+            ..opts(Entropy::Arithmetic)
+        };
+        let e = encode(&c, l, &o).unwrap();
+        check_resumable(&e, l, &w, SCALE, Entropy::Arithmetic, &mut rng);
+    }
+}
+
+#[test]
+fn resumable_decoder_matches_on_a_real_field_and_a_cut_payload() {
+    let mut rng = Rng::new(7);
+    let (l, c) = torus_field([40, 36, 20], 9);
+    let with = |scale, max_bytes| CoderOptions {
+        scale,
+        max_bytes,
+        ..CoderOptions::default()
+    };
+    let e = encode(&c, &l, &with(64, None)).unwrap();
+    check_resumable(&e, &l, &[], 64, Entropy::Arithmetic, &mut rng);
+    // An encoder cut at a budget lists only the passes complete in its payload.
+    let cut = encode(&c, &l, &with(64, Some(e.payload.len() / 3))).unwrap();
+    assert!(cut.passes.len() < e.passes.len());
+    check_resumable(&cut, &l, &[], 64, Entropy::Arithmetic, &mut rng);
+}
