@@ -93,10 +93,7 @@ pub fn exr_bytes(slices: &[Slice]) -> Result<Vec<u8>> {
 
 /// Writes one slice, or several as one multi-layer file, to `path`.
 pub fn write(path: &Path, slices: &[Slice]) -> Result<()> {
-    let bytes = exr_bytes(slices).map_err(|e| match e {
-        Error::Invalid(m) => Error::Invalid(format!("{}: {m}", path.display())),
-        other => other,
-    })?;
+    let bytes = exr_bytes(slices).map_err(|e| e.in_file(path.display()))?;
     write_atomic(path, |w: &mut dyn Write| w.write_all(&bytes))
 }
 
@@ -109,7 +106,7 @@ pub fn read_bytes(name: &str, bytes: &[u8]) -> Result<Vec<ExrLayer>> {
         .all_layers()
         .all_attributes()
         .from_buffered(std::io::Cursor::new(bytes))
-        .map_err(|e| Error::invalid(format!("{name}: not a readable EXR file: {e}")))?;
+        .map_err(|e| Error::file(name, None, format!("not a readable EXR file: {e}")))?;
     let mut out = Vec::new();
     for (i, l) in image.layer_data.iter().enumerate() {
         let ch = l
@@ -117,7 +114,7 @@ pub fn read_bytes(name: &str, bytes: &[u8]) -> Result<Vec<ExrLayer>> {
             .list
             .iter()
             .find(|c| c.name.to_string() == "Y")
-            .ok_or_else(|| Error::invalid(format!("{name}: layer {i} has no Y channel")))?;
+            .ok_or_else(|| Error::file(name, None, format!("layer {i} has no Y channel")))?;
         out.push(ExrLayer {
             name: l.attributes.layer_name.as_ref().map(|t| t.to_string()),
             width: l.size.0,

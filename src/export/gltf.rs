@@ -363,11 +363,7 @@ pub fn write_with(path: &Path, parts: &[Part], opts: &Options) -> Result<()> {
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
-    let named = |e: Error| match e {
-        Error::Invalid(m) => Error::Invalid(format!("{name}: {m}")),
-        Error::TooLarge(m) => Error::TooLarge(format!("{name}: {m}")),
-        other => other,
-    };
+    let named = |e: Error| e.in_file(&name);
     match ext.as_str() {
         "glb" => {
             let bytes = glb_bytes_with(parts, opts).map_err(named)?;
@@ -378,7 +374,7 @@ pub fn write_with(path: &Path, parts: &[Part], opts: &Options) -> Result<()> {
             let bin_name = bin_path
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
-                .ok_or_else(|| Error::invalid(format!("{name}: not a file name")))?;
+                .ok_or_else(|| Error::file(&name, None, "not a file name"))?;
             let (text, bin) = gltf_text_with(parts, &bin_name, opts).map_err(named)?;
             if !bin.is_empty() {
                 write_atomic(&bin_path, |w: &mut dyn Write| w.write_all(&bin))?;

@@ -110,23 +110,29 @@ impl ScalarField {
     pub fn validate(&self, name: &str) -> Result<()> {
         let n = checked_count(self.dims, name)?;
         if self.data.len() != n {
-            return Err(Error::invalid(format!(
-                "{name}: {} samples, but dims {:?} need {n}",
-                self.data.len(),
-                self.dims
-            )));
+            return Err(Error::file(
+                name,
+                None,
+                format!(
+                    "{} samples, but dims {:?} need {n}",
+                    self.data.len(),
+                    self.dims
+                ),
+            ));
         }
         if self.spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-            return Err(Error::invalid(format!(
-                "{name}: spacing {:?} must be finite and positive",
-                self.spacing
-            )));
+            return Err(Error::file(
+                name,
+                None,
+                format!("spacing {:?} must be finite and positive", self.spacing),
+            ));
         }
         if self.origin.iter().any(|o| !o.is_finite()) {
-            return Err(Error::invalid(format!(
-                "{name}: origin {:?} is not finite",
-                self.origin
-            )));
+            return Err(Error::file(
+                name,
+                None,
+                format!("origin {:?} is not finite", self.origin),
+            ));
         }
         Ok(())
     }
@@ -338,9 +344,11 @@ fn corners(w: [f64; 3]) -> impl Iterator<Item = ([usize; 3], f64)> {
 /// `nx·ny·nz`, or an error naming `name` when an axis is 0 or the count exceeds [`MAX_SAMPLES`].
 pub fn checked_count(dims: [usize; 3], name: &str) -> Result<usize> {
     if dims.contains(&0) {
-        return Err(Error::invalid(format!(
-            "{name}: dimensions {dims:?} include zero"
-        )));
+        return Err(Error::file(
+            name,
+            None,
+            format!("dimensions {dims:?} include zero"),
+        ));
     }
     dims[0]
         .checked_mul(dims[1])
@@ -370,13 +378,13 @@ pub fn read(path: &Path) -> Result<ScalarField> {
     } else if lower.ends_with(".inr") || lower.ends_with(".inr.gz") {
         inr::read(path)?
     } else if lower.ends_with(".raw") {
-        return Err(Error::invalid(format!(
-            "{name}: a headerless .raw file needs its dimensions and type (--dims, --type)"
-        )));
+        return Err(Error::file(
+            &name,
+            None,
+            "a headerless .raw file needs its dimensions and type (--dims, --type)",
+        ));
     } else {
-        return Err(Error::invalid(format!(
-            "{name}: unknown volume file extension (expected nrrd, nhdr, mhd, mha, vtk, nii, nii.gz, inr or raw)"
-        )));
+        return Err(Error::file(&name, None, "unknown volume file extension (expected nrrd, nhdr, mhd, mha, vtk, nii, nii.gz, inr or raw)"));
     };
     f.validate(&name)?;
     Ok(f)
@@ -394,7 +402,7 @@ pub fn is_volume_path(path: &Path) -> bool {
 
 /// Error `"{file}: {field}: {msg}"` for a malformed header field.
 pub(crate) fn bad(file: &str, field: &str, msg: impl std::fmt::Display) -> Error {
-    Error::Invalid(format!("{file}: {field}: {msg}"))
+    Error::file(file, None, format!("{field}: {msg}"))
 }
 
 /// Reads the whole file.
@@ -457,11 +465,15 @@ pub(crate) fn decode_samples(
         Encoding::Ascii => parse_ascii(data, n, file),
         Encoding::Raw => {
             if data.len() < need {
-                return Err(Error::invalid(format!(
-                    "{file}: data has {} bytes, but {n} {} samples need {need}",
-                    data.len(),
-                    scalar.name()
-                )));
+                return Err(Error::file(
+                    file,
+                    None,
+                    format!(
+                        "data has {} bytes, but {n} {} samples need {need}",
+                        data.len(),
+                        scalar.name()
+                    ),
+                ));
             }
             Ok(convert(&data[..need], scalar, big_endian))
         }
@@ -487,15 +499,21 @@ pub(crate) fn inflate(data: &[u8], need: usize, gzip: bool, file: &str) -> Resul
             .read_to_end(&mut out)
     };
     r.map_err(|e| {
-        Error::invalid(format!(
-            "{file}: compressed data is corrupt or cut short: {e}"
-        ))
+        Error::file(
+            file,
+            None,
+            format!("compressed data is corrupt or cut short: {e}"),
+        )
     })?;
     if out.len() < need {
-        return Err(Error::invalid(format!(
-            "{file}: compressed data holds {} bytes, but {need} are needed",
-            out.len()
-        )));
+        return Err(Error::file(
+            file,
+            None,
+            format!(
+                "compressed data holds {} bytes, but {need} are needed",
+                out.len()
+            ),
+        ));
     }
     Ok(out)
 }
@@ -503,7 +521,7 @@ pub(crate) fn inflate(data: &[u8], need: usize, gzip: bool, file: &str) -> Resul
 /// Whitespace-separated numbers (commas allowed as separators).
 fn parse_ascii(data: &[u8], n: usize, file: &str) -> Result<Vec<f32>> {
     let text = std::str::from_utf8(data)
-        .map_err(|_| Error::invalid(format!("{file}: ASCII data is not valid text")))?;
+        .map_err(|_| Error::file(file, None, "ASCII data is not valid text"))?;
     let mut out = Vec::with_capacity(n.min(data.len() / 2 + 1));
     for (k, tok) in text
         .split(|c: char| c.is_whitespace() || c == ',')
@@ -514,18 +532,23 @@ fn parse_ascii(data: &[u8], n: usize, file: &str) -> Result<Vec<f32>> {
             break;
         }
         let v: f64 = tok.parse().map_err(|_| {
-            Error::invalid(format!(
-                "{file}: ASCII sample {k}: '{}' is not a number",
-                tok.chars().take(32).collect::<String>()
-            ))
+            Error::file(
+                file,
+                None,
+                format!(
+                    "ASCII sample {k}: '{}' is not a number",
+                    tok.chars().take(32).collect::<String>()
+                ),
+            )
         })?;
         out.push(v as f32);
     }
     if out.len() < n {
-        return Err(Error::invalid(format!(
-            "{file}: ASCII data has {} samples, but {n} are needed",
-            out.len()
-        )));
+        return Err(Error::file(
+            file,
+            None,
+            format!("ASCII data has {} samples, but {n} are needed", out.len()),
+        ));
     }
     Ok(out)
 }

@@ -50,11 +50,15 @@ pub fn read(path: &Path, layout: &RawLayout) -> Result<ScalarField> {
         )?
     } else {
         let body = bytes.get(layout.skip..).ok_or_else(|| {
-            Error::invalid(format!(
-                "{file}: skip of {} bytes is past the end ({} bytes)",
-                layout.skip,
-                bytes.len()
-            ))
+            Error::file(
+                &file,
+                None,
+                format!(
+                    "skip of {} bytes is past the end ({} bytes)",
+                    layout.skip,
+                    bytes.len()
+                ),
+            )
         })?;
         decode_samples(
             body,

@@ -1,5 +1,7 @@
 //! The HEAD, BAND and PASS chunks (spec/SDV.md §5–§7): their fields, byte layout and checks.
 
+use super::chunk::{BAND, HEAD, PASS};
+use super::error::FormatError;
 use crate::volume::{Grid, MAX_SAMPLES};
 use crate::wavelet::Layout;
 use crate::{Error, Result};
@@ -30,22 +32,106 @@ pub const ENTROPY_ARITHMETIC: u8 = 0;
 pub const ENTROPY_RAW_DEFLATE: u8 = 1;
 
 /// `sign_method`: the paper's face/edge/vertex rules (IV.C). Informational.
-pub const SIGN_PAPER: u8 = 0;
+pub const SIGN_PAPER: u8 = SignMethod::Paper.to_u8();
 /// `sign_method`: angle-weighted pseudonormals. Informational.
-pub const SIGN_PSEUDONORMAL: u8 = 1;
+pub const SIGN_PSEUDONORMAL: u8 = SignMethod::Pseudonormal.to_u8();
 /// `sign_method`: generalised winding numbers. Informational.
-pub const SIGN_WINDING: u8 = 2;
+pub const SIGN_WINDING: u8 = SignMethod::Winding.to_u8();
 /// `sign_method`: the input was a scalar field, not a mesh. Informational.
-pub const SIGN_SCALAR: u8 = 255;
+pub const SIGN_SCALAR: u8 = SignMethod::Scalar.to_u8();
 /// `sign_method`: no sign; every sample is the unsigned distance (informational).
-pub const SIGN_UNSIGNED: u8 = 3;
+pub const SIGN_UNSIGNED: u8 = SignMethod::Unsigned.to_u8();
 
 /// `threshold_mode`: no thresholding. Informational.
-pub const THRESHOLD_NONE: u8 = 0;
+pub const THRESHOLD_NONE: u8 = ThresholdMethod::None.to_u8();
 /// `threshold_mode`: distance-based thresholding by support radius (V.B). Informational.
-pub const THRESHOLD_DISTANCE: u8 = 1;
+pub const THRESHOLD_DISTANCE: u8 = ThresholdMethod::Distance.to_u8();
 /// `threshold_mode`: the sphere test, then the stricter support-box test (V.B). Informational.
-pub const THRESHOLD_SUPPORT: u8 = 2;
+pub const THRESHOLD_SUPPORT: u8 = ThresholdMethod::Support.to_u8();
+
+/// HEAD `sign_method` (spec §5): how the encoder decided the signs. Informational: a reader
+/// MUST accept any value, so a value this version does not name is [`SignMethod::Other`], kept
+/// as it is (a later minor may name it, §10), never mapped to a named method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SignMethod {
+    /// 0: the paper's face/edge/vertex rules (IV.C).
+    Paper,
+    /// 1: angle-weighted pseudonormals.
+    Pseudonormal,
+    /// 2: generalised winding numbers.
+    Winding,
+    /// 3: no sign; every sample is the unsigned distance (a single sheet, the surface a level
+    /// set above 0).
+    Unsigned,
+    /// 255: the input was a volume with its own signs (a scalar field, or distances given
+    /// directly).
+    Scalar,
+    /// Any other byte (4–254): not defined in version 1.1. Only values no other variant names.
+    Other(u8),
+}
+
+impl SignMethod {
+    /// The method of a HEAD `sign_method` byte; every byte is accepted (spec §5).
+    pub const fn from_u8(v: u8) -> SignMethod {
+        match v {
+            0 => SignMethod::Paper,
+            1 => SignMethod::Pseudonormal,
+            2 => SignMethod::Winding,
+            3 => SignMethod::Unsigned,
+            255 => SignMethod::Scalar,
+            v => SignMethod::Other(v),
+        }
+    }
+
+    /// The HEAD `sign_method` byte.
+    pub const fn to_u8(self) -> u8 {
+        match self {
+            SignMethod::Paper => 0,
+            SignMethod::Pseudonormal => 1,
+            SignMethod::Winding => 2,
+            SignMethod::Unsigned => 3,
+            SignMethod::Scalar => 255,
+            SignMethod::Other(v) => v,
+        }
+    }
+}
+
+/// HEAD `threshold_mode` (spec §5): how the encoder thresholded coefficients. Informational:
+/// a reader MUST accept any value, so one this version does not name is
+/// [`ThresholdMethod::Other`], kept as it is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ThresholdMethod {
+    /// 0: no thresholding.
+    None,
+    /// 1: distance-based thresholding by support sphere (paper V.B).
+    Distance,
+    /// 2: the sphere test, then the stricter support-box test.
+    Support,
+    /// Any other byte (3–255): not defined in version 1.1. Only values no other variant names.
+    Other(u8),
+}
+
+impl ThresholdMethod {
+    /// The mode of a HEAD `threshold_mode` byte; every byte is accepted (spec §5).
+    pub const fn from_u8(v: u8) -> ThresholdMethod {
+        match v {
+            0 => ThresholdMethod::None,
+            1 => ThresholdMethod::Distance,
+            2 => ThresholdMethod::Support,
+            v => ThresholdMethod::Other(v),
+        }
+    }
+
+    /// The HEAD `threshold_mode` byte.
+    pub const fn to_u8(self) -> u8 {
+        match self {
+            ThresholdMethod::None => 0,
+            ThresholdMethod::Distance => 1,
+            ThresholdMethod::Support => 2,
+            ThresholdMethod::Other(v) => v,
+        }
+    }
+}
 
 /// `flags` bits a reader must understand (bits 0–7; none defined in 1.0).
 pub const FLAGS_CRITICAL_MASK: u16 = 0x00FF;
@@ -100,9 +186,14 @@ impl UpAxis {
         match v {
             0 => Ok(None),
             1..=6 => Ok(Some(UpAxis::ALL[v as usize - 1])),
-            _ => Err(Error::invalid(format!(
-                "up axis {v} is not defined (0 not recorded, 1 +X, 2 +Y, 3 +Z, 4 -X, 5 -Y, 6 -Z)"
-            ))),
+            _ => Err(FormatError::field(
+                HEAD,
+                format!("up (byte {UP_OFFSET})"),
+                v,
+                "must be 0 (not recorded) or 1-6 (+X, +Y, +Z, -X, -Y, -Z) in a version 1.1 file",
+                "5",
+            )
+            .into()),
         }
     }
 
@@ -192,9 +283,10 @@ pub struct Header {
     pub entropy: u8,
     /// Most significant bit plane coded; the first pass codes this plane.
     pub top_plane: u8,
-    /// How signs were decided (`SIGN_*`); informational.
+    /// How signs were decided, the byte as stored ([`Header::sign`] reads it); informational.
     pub sign_method: u8,
-    /// How coefficients were thresholded (`THRESHOLD_*`); informational.
+    /// How coefficients were thresholded, the byte as stored ([`Header::threshold`] reads it);
+    /// informational.
     pub threshold_mode: u8,
     /// Bits 0–7 critical (a reader rejects unknown ones), bits 8–15 ignorable; all zero in 1.1.
     pub flags: u16,
@@ -248,6 +340,16 @@ impl Header {
         } else {
             VERSION_MINOR_BASE
         }
+    }
+
+    /// The `sign_method` field (spec §5).
+    pub fn sign(&self) -> SignMethod {
+        SignMethod::from_u8(self.sign_method)
+    }
+
+    /// The `threshold_mode` field (spec §5).
+    pub fn threshold(&self) -> ThresholdMethod {
+        ThresholdMethod::from_u8(self.threshold_mode)
     }
 
     /// The HEAD data, [`HEAD_LEN`] bytes (spec §5, Table 2).
@@ -309,76 +411,81 @@ impl Header {
             UP_OFFSET
         };
         if b[reserved..HEAD_LEN].iter().any(|&r| r != 0) {
-            return Err(Error::invalid(format!(
-                "HEAD: reserved bytes {reserved}..{HEAD_LEN} are not zero in a version \
-                 {VERSION_MAJOR}.{minor} file"
-            )));
+            return Err(FormatError::field(
+                HEAD,
+                format!("reserved bytes {reserved}..{HEAD_LEN}"),
+                format!("{:02X?}", &b[reserved..HEAD_LEN]),
+                format!("must be zero in a version {VERSION_MAJOR}.{minor} file"),
+                "10",
+            )
+            .into());
         }
         if minor < VERSION_MINOR_UP {
             return Ok(h);
         }
-        let up = UpAxis::from_u8(b[UP_OFFSET])
-            .map_err(|e| Error::invalid(format!("HEAD byte {UP_OFFSET}: {e}")))?;
+        let up = UpAxis::from_u8(b[UP_OFFSET])?;
         Ok(Header { up, ..h })
     }
 
     /// Checks every field (spec §5) and returns the subband layout the header implies.
     pub fn validate(&self) -> Result<Layout> {
-        check_version(self.version_major)?;
+        check_version(self.version_major, Some(self.version_minor))?;
         let unknown = self.flags & FLAGS_CRITICAL_MASK;
         if unknown != 0 {
-            return Err(Error::NotSupported(format!(
-                "HEAD flags: critical bits {unknown:#06x} are not defined in version \
-                 {VERSION_MAJOR}.{VERSION_MINOR}"
-            )));
+            return Err(FormatError::Flags { bits: unknown }.into());
         }
+        let field = |name: String, value: &dyn std::fmt::Display, rule: &str| -> Error {
+            FormatError::field(HEAD, name, value, rule, "5").into()
+        };
         for (a, &d) in self.dims.iter().enumerate() {
             if d == 0 {
-                return Err(Error::invalid(format!("HEAD dims[{a}] is zero")));
+                return Err(field(format!("dims[{a}]"), &d, "must be at least 1"));
             }
         }
         let [nx, ny, nz] = self.dims.map(|d| d as u64);
         if nx * ny * nz > MAX_SAMPLES as u64 {
-            return Err(Error::TooLarge(format!(
-                "HEAD dims {nx}x{ny}x{nz} give more than {MAX_SAMPLES} samples"
-            )));
+            return Err(FormatError::Samples {
+                dims: self.dims,
+                limit: MAX_SAMPLES as u64,
+            }
+            .into());
         }
         for (a, o) in self.origin.iter().enumerate() {
             if !o.is_finite() {
-                return Err(Error::invalid(format!(
-                    "HEAD origin[{a}] is {o}, not finite"
-                )));
+                return Err(field(format!("origin[{a}]"), o, "must be finite"));
             }
         }
         for (name, v) in [("cell", self.cell), ("quant_step", self.quant_step)] {
             if !v.is_finite() || v <= 0.0 {
-                return Err(Error::invalid(format!(
-                    "HEAD {name} is {v}, not a finite positive number"
-                )));
+                return Err(field(name.into(), &v, "must be finite and > 0"));
             }
         }
         if self.entropy > ENTROPY_RAW_DEFLATE {
-            return Err(Error::NotSupported(format!(
-                "HEAD entropy coder {} (known: 0 arithmetic, 1 raw+deflate)",
-                self.entropy
-            )));
+            return Err(FormatError::Entropy {
+                value: self.entropy,
+            }
+            .into());
         }
         if self.top_plane > MAX_PLANE {
-            return Err(Error::invalid(format!(
-                "HEAD top_plane is {}, more than {MAX_PLANE}",
-                self.top_plane
-            )));
+            return Err(field(
+                "top_plane".into(),
+                &self.top_plane,
+                &format!("must be at most {MAX_PLANE}"),
+            ));
         }
         if self.up.is_some() && self.version_minor < VERSION_MINOR_UP {
-            return Err(Error::invalid(format!(
-                "HEAD records an up axis, which needs version 1.{VERSION_MINOR_UP}, but says \
-                 version {}.{}",
-                self.version_major, self.version_minor
-            )));
+            return Err(field(
+                "up".into(),
+                &UpAxis::to_u8(self.up),
+                &format!(
+                    "an up axis needs version 1.{VERSION_MINOR_UP}, but HEAD says version {}.{}",
+                    self.version_major, self.version_minor
+                ),
+            ));
         }
         let dims = self.dims.map(|d| d as usize);
         Layout::new(dims, self.steps as usize)
-            .map_err(|e| Error::invalid(format!("HEAD steps: {e}")))
+            .map_err(|e| field("steps".into(), &self.steps, &e.to_string()))
     }
 
     /// The sampling grid the header describes (call [`Header::validate`] first).
@@ -392,11 +499,9 @@ impl Header {
 }
 
 /// An error unless `major` is one this reader knows (spec §10).
-pub(crate) fn check_version(major: u8) -> Result<()> {
+pub(crate) fn check_version(major: u8, minor: Option<u8>) -> Result<()> {
     if major != VERSION_MAJOR {
-        return Err(Error::NotSupported(format!(
-            "HEAD version_major {major} (this reader knows {VERSION_MAJOR})"
-        )));
+        return Err(FormatError::Version { major, minor }.into());
     }
     Ok(())
 }
@@ -453,10 +558,14 @@ pub(crate) fn encode_band(entries: &[SubbandEntry]) -> Vec<u8> {
 /// chunk was admitted), each at most [`MAX_WEIGHT`]; the regions are the layout's.
 pub(crate) fn decode_band(b: &[u8], layout: &Layout) -> Result<Vec<SubbandEntry>> {
     if let Some(i) = b.iter().position(|&w| w > MAX_WEIGHT) {
-        return Err(Error::invalid(format!(
-            "BAND entry {i}: weight {} is more than {MAX_WEIGHT}",
-            b[i]
-        )));
+        return Err(FormatError::field(
+            BAND,
+            format!("entry {i} weight"),
+            b[i],
+            format!("must be at most {MAX_WEIGHT}"),
+            "6",
+        )
+        .into());
     }
     Ok(SubbandEntry::table(layout, b))
 }
@@ -466,12 +575,18 @@ pub(crate) fn decode_band(b: &[u8], layout: &Layout) -> Result<Vec<SubbandEntry>
 pub fn check_subbands(entries: &[SubbandEntry], layout: &Layout) -> Result<()> {
     let want = SubbandEntry::table(layout, &[]);
     if entries.len() != want.len() {
-        return Err(Error::invalid(format!(
-            "BAND has {} entries; steps = {} needs {} (one per step and the low-pass block)",
+        return Err(FormatError::field(
+            BAND,
+            "entries",
             entries.len(),
-            layout.len(),
-            want.len()
-        )));
+            format!(
+                "steps = {} needs {} (one per step and the low-pass block)",
+                layout.len(),
+                want.len()
+            ),
+            "6",
+        )
+        .into());
     }
     for (i, (e, w)) in entries.iter().zip(&want).enumerate() {
         let what = if i == layout.len() {
@@ -480,23 +595,38 @@ pub fn check_subbands(entries: &[SubbandEntry], layout: &Layout) -> Result<()> {
             format!("subband {i}")
         };
         if e.axis != w.axis {
-            return Err(Error::invalid(format!(
-                "BAND entry {i} ({what}): axis is {}, the layout needs {}",
-                e.axis, w.axis
-            )));
+            return Err(FormatError::field(
+                BAND,
+                format!("entry {i} ({what}) axis"),
+                e.axis,
+                format!("the layout needs {}", w.axis),
+                "12",
+            )
+            .into());
         }
         if e.start != w.start || e.size != w.size {
-            return Err(Error::invalid(format!(
-                "BAND entry {i} ({what}): start {:?} size {:?} does not match the layout's \
-                 start {:?} size {:?}, so the table does not tile the volume",
-                e.start, e.size, w.start, w.size
-            )));
+            return Err(FormatError::field(
+                BAND,
+                format!("entry {i} ({what}) region"),
+                format!("start {:?} size {:?}", e.start, e.size),
+                format!(
+                    "must be the layout's start {:?} size {:?}, so the table does not tile the \
+                     volume",
+                    w.start, w.size
+                ),
+                "12",
+            )
+            .into());
         }
         if e.weight > MAX_WEIGHT {
-            return Err(Error::invalid(format!(
-                "BAND entry {i} ({what}): weight {} is more than {MAX_WEIGHT}",
-                e.weight
-            )));
+            return Err(FormatError::field(
+                BAND,
+                format!("entry {i} ({what}) weight"),
+                e.weight,
+                format!("must be at most {MAX_WEIGHT}"),
+                "6",
+            )
+            .into());
         }
     }
     Ok(())
@@ -530,29 +660,44 @@ pub fn max_passes(top_plane: u8) -> usize {
 /// ends (spec §7).
 pub fn check_passes(passes: &[PassEntry], top_plane: u8) -> Result<()> {
     if passes.len() > max_passes(top_plane) {
-        return Err(Error::invalid(format!(
-            "PASS has {} entries; top_plane {top_plane} allows at most {}",
+        return Err(FormatError::field(
+            PASS,
+            "entries",
             passes.len(),
-            max_passes(top_plane)
-        )));
+            format!(
+                "top_plane {top_plane} allows at most {}",
+                max_passes(top_plane)
+            ),
+            "7",
+        )
+        .into());
     }
     let mut prev_end = 0;
     for (i, p) in passes.iter().enumerate() {
         let plane = top_plane as usize - i / 2;
         let kind = (i % 2) as u8;
         if p.plane as usize != plane || p.kind != kind {
-            return Err(Error::invalid(format!(
-                "PASS entry {i}: plane {} kind {}, expected plane {plane} kind {kind} (passes \
-                 go sorting then refinement, one plane at a time down from top_plane \
-                 {top_plane})",
-                p.plane, p.kind
-            )));
+            return Err(FormatError::field(
+                PASS,
+                format!("entry {i}"),
+                format!("plane {} kind {}", p.plane, p.kind),
+                format!(
+                    "expected plane {plane} kind {kind} (passes go sorting then refinement, \
+                     one plane at a time down from top_plane {top_plane})"
+                ),
+                "7",
+            )
+            .into());
         }
         if p.end < prev_end {
-            return Err(Error::invalid(format!(
-                "PASS entry {i}: end {} is before the previous pass's end {prev_end}",
-                p.end
-            )));
+            return Err(FormatError::field(
+                PASS,
+                format!("entry {i} end"),
+                p.end,
+                format!("must not be before the previous pass's end {prev_end}"),
+                "7",
+            )
+            .into());
         }
         prev_end = p.end;
     }

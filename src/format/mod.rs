@@ -3,10 +3,15 @@
 //! into DATA reads as a truncated file.
 
 pub mod chunk;
+pub mod error;
 pub mod header;
 
 pub use chunk::{ChunkTag, BAND, DATA, HEAD, META, PASS, SIGNATURE};
-pub use header::{Header, PassEntry, SubbandEntry, UpAxis, VERSION_MAJOR, VERSION_MINOR};
+pub use error::{FormatError, Lengths, Order};
+pub use header::{
+    Header, PassEntry, SignMethod, SubbandEntry, ThresholdMethod, UpAxis, VERSION_MAJOR,
+    VERSION_MINOR,
+};
 
 use crate::wavelet::Layout;
 use crate::{Error, Result};
@@ -47,18 +52,21 @@ impl SdvFile {
     /// within the payload, and that payload and `meta` fit their chunks; returns the layout.
     pub fn validate(&self) -> Result<Layout> {
         if u32::try_from(self.payload.len()).is_err() {
-            return Err(Error::TooLarge(format!(
-                "payload of {} bytes does not fit a DATA chunk (at most {} bytes)",
-                self.payload.len(),
-                u32::MAX
-            )));
+            return Err(FormatError::ChunkTooLong {
+                what: "payload",
+                len: self.payload.len(),
+                limit: u32::MAX as u64,
+            }
+            .into());
         }
         if let Some(m) = &self.meta {
             if m.len() > MAX_CHUNK_LEN as usize {
-                return Err(Error::TooLarge(format!(
-                    "meta text of {} bytes is more than the {MAX_CHUNK_LEN} allowed",
-                    m.len()
-                )));
+                return Err(FormatError::ChunkTooLong {
+                    what: "meta text",
+                    len: m.len(),
+                    limit: MAX_CHUNK_LEN as u64,
+                }
+                .into());
             }
         }
         let layout = self.header.validate()?;
@@ -98,10 +106,14 @@ pub fn write(file: &SdvFile) -> Vec<u8> {
 fn check_ends(passes: &[PassEntry], data_len: usize) -> Result<()> {
     for (i, p) in passes.iter().enumerate() {
         if p.end as usize > data_len {
-            return Err(Error::invalid(format!(
-                "PASS entry {i}: end {} is beyond the DATA length {data_len}",
-                p.end
-            )));
+            return Err(FormatError::field(
+                PASS,
+                format!("entry {i} end"),
+                p.end,
+                format!("must not be beyond the DATA length {data_len}"),
+                "7",
+            )
+            .into());
         }
     }
     Ok(())
@@ -148,10 +160,10 @@ fn short(have: usize, need: usize, inside: &str) -> Error {
 pub fn read(bytes: &[u8]) -> Result<Read> {
     let sig = bytes.len().min(SIGNATURE.len());
     if bytes[..sig] != SIGNATURE[..sig] {
-        return Err(Error::invalid(format!(
-            "bad signature {:02X?}: not an .sdv file (expected {SIGNATURE:02X?})",
-            &bytes[..sig]
-        )));
+        return Err(FormatError::Signature {
+            found: bytes[..sig].to_vec(),
+        }
+        .into());
     }
     let mut st = State::default();
     if sig < SIGNATURE.len() {
@@ -177,59 +189,76 @@ pub fn read(bytes: &[u8]) -> Result<Read> {
         ]);
         let data_start = pos + FRAMING - 4;
         let present = &bytes[data_start..];
-        let at = format!("{tag} chunk at byte {pos}");
         if !tag.is_well_formed() {
-            return Err(Error::invalid(format!(
-                "chunk at byte {pos}: tag {tag} is not four ASCII letters"
-            )));
+            return Err(FormatError::Tag { tag, at: pos }.into());
         }
         if st.header.is_none() && tag != HEAD {
-            return Err(Error::invalid(format!(
-                "{at}: the first chunk must be HEAD"
-            )));
+            return Err(order(tag, pos, Order::NotFirst));
         }
         if tag == DATA {
             return read_data(st, bytes, pos, len);
         }
-        let expect_len = admit(&st, tag, len, present, &at)?;
+        let expect_len = admit(&st, tag, len, present, pos)?;
         let end = data_start.saturating_add(len as usize);
         if bytes.len() < end.saturating_add(4) {
             let need = data_start + expect_len + 4 + st.min_rest(tag);
-            return Err(short(bytes.len(), need, &format!("the {at}")));
+            return Err(short(
+                bytes.len(),
+                need,
+                &format!("the {tag} chunk at byte {pos}"),
+            ));
         }
         let data = &bytes[data_start..end];
         let stored =
             u32::from_le_bytes([bytes[end], bytes[end + 1], bytes[end + 2], bytes[end + 3]]);
         let computed = chunk::crc(tag, data);
         if stored != computed {
-            return Err(Error::invalid(format!(
-                "{at}: CRC mismatch (stored {stored:08X}, computed {computed:08X})"
-            )));
+            return Err(FormatError::Crc {
+                tag,
+                at: pos,
+                stored,
+                computed,
+            }
+            .into());
         }
-        accept(&mut st, tag, data, &at)?;
+        accept(&mut st, tag, data, pos)?;
         pos = end + 4;
     }
 }
 
-/// Checks that chunk `tag` may come next (spec §4.3) and that its declared `len` is one its
-/// type allows (§4.1, §5–§7), before any of its data is read; returns the data length to
-/// assume when the file ends inside the chunk.
-fn admit(st: &State, tag: ChunkTag, len: u32, present: &[u8], at: &str) -> Result<usize> {
+/// The error for chunk `tag` at byte `at` out of the order of spec §4.3.
+fn order(tag: ChunkTag, at: usize, problem: Order) -> Error {
+    FormatError::ChunkOrder { tag, at, problem }.into()
+}
+
+/// Checks that chunk `tag` at byte `at` may come next (spec §4.3) and that its declared `len`
+/// is one its type allows (§4.1, §5–§7), before any of its data is read; returns the data
+/// length to assume when the file ends inside the chunk.
+fn admit(st: &State, tag: ChunkTag, len: u32, present: &[u8], at: usize) -> Result<usize> {
     let mut expect_len = len as usize;
-    let bad_len = match tag {
+    let steps = st.header.as_ref().map_or(0, |(h, _)| h.steps);
+    let top_plane = st.header.as_ref().map_or(0, |(h, _)| h.top_plane);
+    let mut minor = 0;
+    let allowed = match tag {
         HEAD => {
             if st.header.is_some() {
-                return Err(Error::invalid(format!("{at}: duplicate HEAD")));
+                return Err(order(tag, at, Order::Duplicate));
             }
             if let Some(&major) = present.first() {
-                header::check_version(major)?;
+                header::check_version(major, present.get(1).copied())?;
             }
             match present.get(1) {
-                Some(&minor) if !header::head_len_ok(minor, len as usize) => Some(format!(
-                    "HEAD data length {len} is wrong for version 1.{minor} (1.0 has \
-                     {HEAD_LEN} bytes, later minors at most {})",
-                    header::HEAD_MAX_LEN
-                )),
+                Some(&m) if !header::head_len_ok(m, len as usize) => {
+                    minor = m;
+                    Some(if header::newer_minor(m) {
+                        Lengths::Range {
+                            min: HEAD_LEN,
+                            max: header::HEAD_MAX_LEN,
+                        }
+                    } else {
+                        Lengths::Exact(HEAD_LEN)
+                    })
+                }
                 Some(_) => None,
                 None => {
                     expect_len = HEAD_LEN;
@@ -239,50 +268,54 @@ fn admit(st: &State, tag: ChunkTag, len: u32, present: &[u8], at: &str) -> Resul
         }
         BAND => {
             if st.subbands.is_some() {
-                return Err(Error::invalid(format!("{at}: duplicate BAND")));
+                return Err(order(tag, at, Order::Duplicate));
             }
-            let steps = st.header.as_ref().map_or(0, |(h, _)| h.steps as usize);
-            (len as usize != BAND_ENTRY_LEN * (steps + 1)).then(|| {
-                format!(
-                    "BAND data length {len}: steps = {steps} needs {} weights (one per step \
-                     and the low-pass block)",
-                    steps + 1
-                )
-            })
+            let want = BAND_ENTRY_LEN * (steps as usize + 1);
+            (len as usize != want).then_some(Lengths::Exact(want))
         }
         PASS => {
             if st.passes.is_some() {
-                return Err(Error::invalid(format!("{at}: duplicate PASS")));
+                return Err(order(tag, at, Order::Duplicate));
             }
             if st.subbands.is_none() {
-                return Err(Error::invalid(format!("{at}: PASS must come after BAND")));
+                return Err(order(tag, at, Order::TooEarly));
             }
-            let top = st.header.as_ref().map_or(0, |(h, _)| h.top_plane);
-            let max = header::max_passes(top);
-            (len as usize % PASS_ENTRY_LEN != 0 || len as usize > PASS_ENTRY_LEN * max).then(|| {
-                format!(
-                    "PASS data length {len}: must be a multiple of {PASS_ENTRY_LEN} \
-                     and, with top_plane {top}, hold at most {max} entries"
-                )
-            })
+            let max = PASS_ENTRY_LEN * header::max_passes(top_plane);
+            (len as usize % PASS_ENTRY_LEN != 0 || len as usize > max).then_some(
+                Lengths::Multiple {
+                    of: PASS_ENTRY_LEN,
+                    max,
+                },
+            )
         }
         META if st.meta.is_some() => {
-            return Err(Error::invalid(format!("{at}: duplicate meta")));
+            return Err(order(tag, at, Order::Duplicate));
         }
         t if t.is_critical() => {
-            return Err(Error::NotSupported(format!("{at}: unknown critical chunk")));
+            return Err(FormatError::UnknownChunk { tag, at }.into());
         }
-        _ => (len > MAX_CHUNK_LEN)
-            .then(|| format!("{tag} data length {len} is more than the {MAX_CHUNK_LEN} allowed")),
+        _ => (len > MAX_CHUNK_LEN).then_some(Lengths::Range {
+            min: 0,
+            max: MAX_CHUNK_LEN as usize,
+        }),
     };
-    match bad_len {
-        Some(msg) => Err(Error::invalid(format!("{at}: {msg}"))),
+    match allowed {
+        Some(allowed) => Err(FormatError::ChunkLength {
+            tag,
+            at,
+            len,
+            allowed,
+            minor,
+            steps,
+            top_plane,
+        }
+        .into()),
         None => Ok(expect_len),
     }
 }
 
 /// Parses and checks the data of a chunk whose CRC matched, adding it to `st`.
-fn accept(st: &mut State, tag: ChunkTag, data: &[u8], at: &str) -> Result<()> {
+fn accept(st: &mut State, tag: ChunkTag, data: &[u8], at: usize) -> Result<()> {
     match tag {
         HEAD => {
             let h = Header::decode(data)?;
@@ -291,21 +324,23 @@ fn accept(st: &mut State, tag: ChunkTag, data: &[u8], at: &str) -> Result<()> {
         }
         BAND => {
             let Some((_, layout)) = &st.header else {
-                return Err(Error::invalid(format!("{at}: BAND must come after HEAD")));
+                return Err(order(tag, at, Order::TooEarly));
             };
             st.subbands = Some(header::decode_band(data, layout)?);
         }
         PASS => {
             let Some((h, _)) = &st.header else {
-                return Err(Error::invalid(format!("{at}: PASS must come after HEAD")));
+                return Err(order(tag, at, Order::TooEarly));
             };
             let p = header::decode_pass(data, h.top_plane);
             header::check_passes(&p, h.top_plane)?;
             st.passes = Some(p);
         }
         META => {
-            let s = std::str::from_utf8(data)
-                .map_err(|e| Error::invalid(format!("{at}: text is not UTF-8: {e}")))?;
+            let s = std::str::from_utf8(data).map_err(|e| FormatError::Utf8 {
+                at,
+                valid_up_to: e.valid_up_to(),
+            })?;
             st.meta = Some(s.to_string());
         }
         _ => {} // ancillary, skipped
@@ -315,12 +350,9 @@ fn accept(st: &mut State, tag: ChunkTag, data: &[u8], at: &str) -> Result<()> {
 
 /// Reads the DATA chunk at `pos` with declared length `len` (spec §8).
 fn read_data(st: State, bytes: &[u8], pos: usize, len: u32) -> Result<Read> {
-    let at = format!("DATA chunk at byte {pos}");
     let (Some((header, _)), Some(subbands), Some(passes)) = (st.header, st.subbands, st.passes)
     else {
-        return Err(Error::invalid(format!(
-            "{at}: DATA must come after HEAD, BAND and PASS"
-        )));
+        return Err(order(DATA, pos, Order::TooEarly));
     };
     let total = len as usize;
     check_ends(&passes, total)?;
@@ -334,15 +366,17 @@ fn read_data(st: State, bytes: &[u8], pos: usize, len: u32) -> Result<Read> {
         let stored = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
         let computed = chunk::crc(DATA, &payload);
         if stored != computed {
-            return Err(Error::invalid(format!(
-                "{at}: CRC mismatch (stored {stored:08X}, computed {computed:08X})"
-            )));
+            return Err(FormatError::Crc {
+                tag: DATA,
+                at: pos,
+                stored,
+                computed,
+            }
+            .into());
         }
         let extra = bytes.len() - (crc_at + 4);
         if extra > 0 {
-            return Err(Error::invalid(format!(
-                "{extra} bytes after the {at}, which must be the last chunk"
-            )));
+            return Err(FormatError::TrailingBytes { at: pos, extra }.into());
         }
     }
     let passes_complete = passes.iter().take_while(|p| p.end as usize <= have).count();

@@ -70,7 +70,10 @@ fn build(chunks: &[(ChunkTag, Vec<u8>)]) -> Vec<u8> {
 
 fn invalid(bytes: &[u8], needle: &str) {
     match read(bytes) {
-        Err(Error::Invalid(m)) => assert!(m.contains(needle), "{m:?} lacks {needle:?}"),
+        Err(Error::Invalid(m)) => {
+            let m = m.to_string();
+            assert!(m.contains(needle), "{m:?} lacks {needle:?}")
+        }
         other => panic!("expected Invalid containing {needle:?}, got {other:?}"),
     }
 }
@@ -215,7 +218,10 @@ fn versions() {
     // In 1.0 the HEAD is exactly 64 bytes and its reserved bytes are zero.
     let mut c = chunks(&f);
     c[0].1.push(0);
-    invalid(&build(&c), "HEAD data length 65");
+    invalid(
+        &build(&c),
+        "data length 65, but the chunk allows exactly 64",
+    );
     let mut c = chunks(&f);
     c[0].1[63] = 1;
     invalid(&build(&c), "reserved");
@@ -223,7 +229,10 @@ fn versions() {
 
 #[test]
 fn header_fields() {
-    invalid(&with_header(|h| h.dims[1] = 0), "dims[1] is zero");
+    invalid(
+        &with_header(|h| h.dims[1] = 0),
+        "dims[1] is 0: must be at least 1 (spec §5)",
+    );
     match read(&with_header(|h| h.dims = [u32::MAX; 3])) {
         Err(Error::TooLarge(m)) => assert!(m.contains("dims"), "{m}"),
         other => panic!("{other:?}"),
@@ -262,7 +271,7 @@ fn subband_table() {
         let mut f = sample();
         edit(&mut f.subbands);
         match f.validate() {
-            Err(Error::Invalid(m)) => assert!(m.contains(needle), "{m}"),
+            Err(Error::Invalid(m)) => assert!(m.to_string().contains(needle), "{m}"),
             other => panic!("{other:?}"),
         }
         f
@@ -275,7 +284,7 @@ fn subband_table() {
     bad(&|s| s[2].start[2] += 1, "tile");
     bad(&|s| s[4].size[0] -= 1, "tile");
     let f = bad(&|s| s[3].weight = 32, "weight");
-    invalid(&write(&f), "BAND entry 3: weight 32");
+    invalid(&write(&f), "BAND entry 3 weight is 32");
     // A count that does not match steps is caught by the BAND length.
     let f = bad(&|s| s.truncate(4), "entries");
     invalid(&write(&f), "steps = 4 needs 5 weights");
@@ -288,7 +297,10 @@ fn pass_index() {
         edit(&mut f);
         invalid(&write(&f), needle);
     };
-    bad(&|f| f.passes[3].end = 4, "end 4 is before");
+    bad(
+        &|f| f.passes[3].end = 4,
+        "entry 3 end is 4: must not be before",
+    );
     bad(&|f| f.passes[6].end = 37, "beyond the DATA length 36");
     // PASS stores only ends: entry i is pass i of the sequence, and an in-memory index out of
     // sequence is refused before writing.
@@ -296,12 +308,12 @@ fn pass_index() {
         let mut f = sample();
         edit(&mut f);
         match f.validate() {
-            Err(Error::Invalid(m)) => assert!(m.contains(needle), "{m}"),
+            Err(Error::Invalid(m)) => assert!(m.to_string().contains(needle), "{m}"),
             other => panic!("{other:?}"),
         }
     };
-    seq(&|f| f.passes[0].plane = 2, "PASS entry 0: plane 2");
-    seq(&|f| f.passes[2].plane = 3, "PASS entry 2: plane 3");
+    seq(&|f| f.passes[0].plane = 2, "PASS entry 0 is plane 2");
+    seq(&|f| f.passes[2].plane = 3, "PASS entry 2 is plane 3");
     seq(&|f| f.passes[1].kind = 0, "kind");
     assert_eq!(
         read(&write(&sample())).unwrap().file.passes,
@@ -320,7 +332,7 @@ fn pass_index() {
                 end: 36,
             });
         },
-        "PASS data length 36",
+        "data length 36, but the chunk allows a multiple of 4, at most 32",
     );
 }
 
@@ -367,7 +379,7 @@ fn chunk_lengths() {
     let mut b = good.clone();
     let at = chunk_offset(&b, META);
     b[at..at + 4].copy_from_slice(&(1u32 << 25).to_le_bytes());
-    invalid(&b, "more than");
+    invalid(&b, "allows at most 16777216 bytes");
     // DATA may declare more than is present: that is truncation, and nothing is reserved for it.
     let mut b = good.clone();
     let at = chunk_offset(&b, DATA);
@@ -551,7 +563,7 @@ fn up_axis_byte() {
     let mut c = chunks(&f);
     c[0].1[1] = VERSION_MINOR_UP;
     c[0].1[61] = 7;
-    invalid(&build(&c), "HEAD byte 61: up axis 7");
+    invalid(&build(&c), "HEAD up (byte 61) is 7: must be");
     let mut c = chunks(&f);
     c[0].1[1] = VERSION_MINOR_UP;
     c[0].1[62] = 1;
@@ -587,4 +599,177 @@ fn rotations_to_y_up_are_proper() {
             + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
         assert_eq!(det, 1.0, "{up}");
     }
+}
+
+/// The [`FormatError`] `read` gives for `bytes`, which must be an Invalid format error.
+fn format_error(bytes: &[u8]) -> FormatError {
+    match read(bytes) {
+        Err(e) => match e.format_error() {
+            Some(f) => f.clone(),
+            None => panic!("expected a format error, got {e:?}"),
+        },
+        Ok(_) => panic!("expected a format error, the file reads"),
+    }
+}
+
+#[test]
+fn a_crc_mismatch_is_typed() {
+    let good = write(&sample());
+    let at = chunk_offset(&good, BAND);
+    let mut b = good.clone();
+    b[at + 8] ^= 0x01; // the first weight
+    let len = 5;
+    let stored = u32::from_le_bytes(b[at + 8 + len..at + 12 + len].try_into().unwrap());
+    let computed = crc(BAND, &b[at + 8..at + 8 + len]);
+    assert_ne!(stored, computed);
+    let e = format_error(&b);
+    assert_eq!(
+        e,
+        FormatError::Crc {
+            tag: BAND,
+            at,
+            stored,
+            computed
+        }
+    );
+    assert_eq!(e.class(), crate::error::Class::Invalid);
+    assert!(e.to_string().contains("spec §4.1)"), "{e}");
+    // DATA's own CRC.
+    let mut b = good.clone();
+    let n = b.len();
+    b[n - 1] ^= 0x80;
+    let FormatError::Crc { tag, at, .. } = format_error(&b) else {
+        panic!("{:?}", format_error(&b));
+    };
+    assert_eq!((tag, at), (DATA, chunk_offset(&good, DATA)));
+}
+
+#[test]
+fn a_wrong_chunk_order_is_typed() {
+    let c = chunks(&sample());
+    let (head, band, pass, data) = (&c[0], &c[1], &c[2], &c[4]);
+    let build_of =
+        |list: &[&(ChunkTag, Vec<u8>)]| build(&list.iter().map(|&x| x.clone()).collect::<Vec<_>>());
+    let b = build_of(&[head, pass, band, data]);
+    assert_eq!(
+        format_error(&b),
+        FormatError::ChunkOrder {
+            tag: PASS,
+            at: chunk_offset(&b, PASS),
+            problem: Order::TooEarly
+        }
+    );
+    let b = build_of(&[band, head, pass, data]);
+    assert_eq!(
+        format_error(&b),
+        FormatError::ChunkOrder {
+            tag: BAND,
+            at: 8,
+            problem: Order::NotFirst
+        }
+    );
+    let b = build_of(&[head, band, band, pass, data]);
+    let second = chunk_offset(&b, BAND) + FRAMING + band.1.len();
+    assert_eq!(
+        format_error(&b),
+        FormatError::ChunkOrder {
+            tag: BAND,
+            at: second,
+            problem: Order::Duplicate
+        }
+    );
+    let b = build_of(&[head, band, data]);
+    let FormatError::ChunkOrder { tag, problem, .. } = format_error(&b) else {
+        panic!()
+    };
+    assert_eq!((tag, problem), (DATA, Order::TooEarly));
+}
+
+#[test]
+fn lengths_and_fields_are_typed() {
+    let mut c = chunks(&sample());
+    c[0].1.push(0);
+    let b = build(&c);
+    assert_eq!(
+        format_error(&b),
+        FormatError::ChunkLength {
+            tag: HEAD,
+            at: 8,
+            len: 65,
+            allowed: Lengths::Exact(HEAD_LEN),
+            minor: 0,
+            steps: 0,
+            top_plane: 0
+        }
+    );
+    match format_error(&with_header(|h| h.dims[2] = 0)) {
+        FormatError::Field {
+            chunk,
+            field,
+            value,
+            section,
+            ..
+        } => assert_eq!(
+            (chunk, &*field, &*value, section),
+            (HEAD, "dims[2]", "0", "5")
+        ),
+        e => panic!("{e:?}"),
+    }
+    // A version 1.1 file's up byte above 6 names the field and the value.
+    let mut c = chunks(&sample());
+    c[0].1[1] = VERSION_MINOR_UP;
+    c[0].1[UP_OFFSET] = 9;
+    match format_error(&build(&c)) {
+        FormatError::Field {
+            chunk,
+            field,
+            value,
+            ..
+        } => {
+            assert_eq!(chunk, HEAD);
+            assert!(field.starts_with("up"), "{field}");
+            assert_eq!(value, "9");
+        }
+        e => panic!("{e:?}"),
+    }
+    // Classes other than Invalid keep their class.
+    let e = read(&with_header(|h| h.version_major = 3)).unwrap_err();
+    assert_eq!(e.class(), crate::error::Class::NotSupported);
+    assert!(e.format_error().is_none());
+    let e = read(&with_header(|h| h.dims = [u32::MAX; 3])).unwrap_err();
+    assert_eq!(e.class(), crate::error::Class::TooLarge);
+    let e = read(&with_header(|h| h.dims[0] = 0)).unwrap_err();
+    assert_eq!(e.class(), crate::error::Class::Invalid);
+}
+
+#[test]
+fn informational_enumerations_keep_every_byte() {
+    for v in 0..=255u8 {
+        let s = SignMethod::from_u8(v);
+        assert_eq!(s.to_u8(), v);
+        assert_eq!(
+            matches!(s, SignMethod::Other(_)),
+            !matches!(v, 0..=3 | 255),
+            "{v}"
+        );
+        let t = ThresholdMethod::from_u8(v);
+        assert_eq!(t.to_u8(), v);
+        assert_eq!(matches!(t, ThresholdMethod::Other(_)), v > 2, "{v}");
+    }
+    assert_eq!(SignMethod::from_u8(SIGN_WINDING), SignMethod::Winding);
+    assert_eq!(SignMethod::from_u8(SIGN_SCALAR), SignMethod::Scalar);
+    assert_eq!(
+        ThresholdMethod::from_u8(THRESHOLD_SUPPORT),
+        ThresholdMethod::Support
+    );
+    // An unknown informational value reads (spec §5: a reader accepts any value) and is kept.
+    let b = with_header(|h| {
+        h.sign_method = 200;
+        h.threshold_mode = 77;
+    });
+    let h = read(&b).unwrap().file.header;
+    assert_eq!(h.sign(), SignMethod::Other(200));
+    assert_eq!(h.threshold(), ThresholdMethod::Other(77));
+    assert_eq!(sample_header().sign(), SignMethod::Winding);
+    assert_eq!(sample_header().threshold(), ThresholdMethod::Distance);
 }

@@ -18,14 +18,16 @@ pub(super) fn read(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Mesh
         read_unguarded(name, bytes, base)
     }))
     .unwrap_or_else(|_| {
-        Err(Error::invalid(format!(
-            "{name}: malformed glTF (rejected by the gltf library)"
-        )))
+        Err(Error::file(
+            name,
+            None,
+            "malformed glTF (rejected by the gltf library)",
+        ))
     })
 }
 
 fn read_unguarded(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Mesh> {
-    let invalid = |e: ::gltf::Error| Error::invalid(format!("{name}: invalid glTF: {e}"));
+    let invalid = |e: ::gltf::Error| Error::file(name, None, format!("invalid glTF: {e}"));
     let g = ::gltf::Gltf::from_slice_without_validation(bytes).map_err(invalid)?;
     let json = g.document.into_json();
     // gltf-json 1.4's validator indexes the POSITION accessor without a bounds check.
@@ -36,11 +38,15 @@ fn read_unguarded(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Mesh>
                 .values()
                 .find(|a| a.value() >= json.accessors.len())
             {
-                return Err(Error::invalid(format!(
-                    "{name}: glTF mesh {m} primitive {p} uses accessor {} but there are {}",
-                    a.value(),
-                    json.accessors.len()
-                )));
+                return Err(Error::file(
+                    name,
+                    None,
+                    format!(
+                        "glTF mesh {m} primitive {p} uses accessor {} but there are {}",
+                        a.value(),
+                        json.accessors.len()
+                    ),
+                ));
             }
         }
     }
@@ -63,11 +69,15 @@ fn read_unguarded(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Mesh>
         while let Some((node, parent)) = stack.pop() {
             let seen_before = seen.get(node.index()).copied().unwrap_or(true);
             if seen_before {
-                return Err(Error::invalid(format!(
-                    "{name}: glTF node {} occurs twice in scene {} (the hierarchy must be a tree)",
-                    node.index(),
-                    scene.index()
-                )));
+                return Err(Error::file(
+                    name,
+                    None,
+                    format!(
+                        "glTF node {} occurs twice in scene {} (the hierarchy must be a tree)",
+                        node.index(),
+                        scene.index()
+                    ),
+                ));
             }
             seen[node.index()] = true;
             let local = node.transform().matrix().map(|c| c.map(f64::from));
@@ -107,7 +117,7 @@ fn load_buffers(
     let mut out = Vec::new();
     for b in doc.buffers() {
         let i = b.index();
-        let bad = |what: String| Error::invalid(format!("{name}: glTF buffer {i}: {what}"));
+        let bad = |what: String| Error::file(name, None, format!("glTF buffer {i}: {what}"));
         let data = match b.source() {
             ::gltf::buffer::Source::Bin => blob
                 .take()
@@ -180,10 +190,11 @@ fn base64(text: &str) -> Option<Vec<u8>> {
 /// it cannot go out of bounds.
 fn check_accessor(name: &str, what: &str, acc: &::gltf::Accessor, data: &[&[u8]]) -> Result<()> {
     let bad = |msg: String| {
-        Error::invalid(format!(
-            "{name}: glTF accessor {} ({what}): {msg}",
-            acc.index()
-        ))
+        Error::file(
+            name,
+            None,
+            format!("glTF accessor {} ({what}): {msg}", acc.index()),
+        )
     };
     if acc.sparse().is_some() {
         return Err(Error::NotSupported(format!(
@@ -236,10 +247,11 @@ fn add_primitive(
     mesh: &mut Mesh,
 ) -> Result<()> {
     let pos = prim.get(&Semantic::Positions).ok_or_else(|| {
-        Error::invalid(format!(
-            "{name}: glTF primitive {} has no POSITION",
-            prim.index()
-        ))
+        Error::file(
+            name,
+            None,
+            format!("glTF primitive {} has no POSITION", prim.index()),
+        )
     })?;
     if pos.data_type() != DataType::F32 || pos.dimensions() != Dimensions::Vec3 || pos.normalized()
     {
@@ -255,10 +267,14 @@ fn add_primitive(
             DataType::U8 | DataType::U16 | DataType::U32
         ) || ind.dimensions() != Dimensions::Scalar
         {
-            return Err(Error::invalid(format!(
-                "{name}: glTF index accessor {} is not an unsigned integer scalar",
-                ind.index()
-            )));
+            return Err(Error::file(
+                name,
+                None,
+                format!(
+                    "glTF index accessor {} is not an unsigned integer scalar",
+                    ind.index()
+                ),
+            ));
         }
         check_accessor(name, "indices", &ind, data)?;
     }
@@ -275,10 +291,11 @@ fn add_primitive(
         )));
     }
     let positions = reader.read_positions().ok_or_else(|| {
-        Error::invalid(format!(
-            "{name}: glTF POSITION accessor {} unreadable",
-            pos.index()
-        ))
+        Error::file(
+            name,
+            None,
+            format!("glTF POSITION accessor {} unreadable", pos.index()),
+        )
     })?;
     mesh.positions.reserve(n);
     for p in positions {
@@ -292,30 +309,39 @@ fn add_primitive(
         Some(acc) => reader
             .read_indices()
             .ok_or_else(|| {
-                Error::invalid(format!(
-                    "{name}: glTF index accessor {} unreadable",
-                    acc.index()
-                ))
+                Error::file(
+                    name,
+                    None,
+                    format!("glTF index accessor {} unreadable", acc.index()),
+                )
             })?
             .into_u32()
             .collect(),
         None => (0..n as u32).collect(),
     };
     if indices.len() % 3 != 0 {
-        return Err(Error::invalid(format!(
-            "{name}: glTF primitive {} has {} indices, not a multiple of 3",
-            prim.index(),
-            indices.len()
-        )));
+        return Err(Error::file(
+            name,
+            None,
+            format!(
+                "glTF primitive {} has {} indices, not a multiple of 3",
+                prim.index(),
+                indices.len()
+            ),
+        ));
     }
     // A mirroring world matrix turns the winding over (glTF 2.0 section 3.7.4).
     let det = det3(world);
     for (t, c) in indices.chunks_exact(3).enumerate() {
         if let Some(&v) = c.iter().find(|&&v| v as usize >= n) {
-            return Err(Error::invalid(format!(
-                "{name}: glTF primitive {} triangle {t} refers to vertex {v} but it has {n}",
-                prim.index()
-            )));
+            return Err(Error::file(
+                name,
+                None,
+                format!(
+                    "glTF primitive {} triangle {t} refers to vertex {v} but it has {n}",
+                    prim.index()
+                ),
+            ));
         }
         let b = base as u32;
         mesh.triangles.push(if det < 0.0 {

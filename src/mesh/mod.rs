@@ -42,7 +42,7 @@ impl Mesh {
     /// finite; `name` (usually the file) goes into the error.
     pub fn validate(&self, name: &str) -> Result<()> {
         if self.triangles.is_empty() {
-            return Err(Error::invalid(format!("{name}: mesh has no triangles")));
+            return Err(Error::file(name, None, "mesh has no triangles"));
         }
         self.validate_contents(name)
     }
@@ -52,16 +52,20 @@ impl Mesh {
         let n = self.positions.len();
         for (i, t) in self.triangles.iter().enumerate() {
             if let Some(&v) = t.iter().find(|&&v| v as usize >= n) {
-                return Err(Error::invalid(format!(
-                    "{name}: triangle {i} refers to vertex {v} but there are {n} vertices"
-                )));
+                return Err(Error::file(
+                    name,
+                    None,
+                    format!("triangle {i} refers to vertex {v} but there are {n} vertices"),
+                ));
             }
         }
         for (i, p) in self.positions.iter().enumerate() {
             if p.iter().any(|c| !c.is_finite()) {
-                return Err(Error::invalid(format!(
-                    "{name}: vertex {i} has a non-finite coordinate {p:?}"
-                )));
+                return Err(Error::file(
+                    name,
+                    None,
+                    format!("vertex {i} has a non-finite coordinate {p:?}"),
+                ));
             }
         }
         Ok(())
@@ -262,7 +266,7 @@ fn read_impl(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Mesh> {
         flate2::read::GzDecoder::new(bytes)
             .take(MAX_GUNZIPPED + 1)
             .read_to_end(&mut out)
-            .map_err(|e| Error::invalid(format!("{name}: gzip data is corrupt: {e}")))?;
+            .map_err(|e| Error::file(name, None, format!("gzip data is corrupt: {e}")))?;
         if out.len() as u64 > MAX_GUNZIPPED {
             return Err(Error::TooLarge(format!(
                 "{name}: decompresses to more than {MAX_GUNZIPPED} bytes"
@@ -274,7 +278,7 @@ fn read_impl(name: &str, bytes: &[u8], base: Option<&Path>) -> Result<Mesh> {
         bytes
     };
     if bytes.is_empty() {
-        return Err(Error::invalid(format!("{name}: file is empty")));
+        return Err(Error::file(name, None, "file is empty"));
     }
     let mesh = match ext.as_str() {
         "obj" => obj::read(name, bytes)?,

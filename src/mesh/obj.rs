@@ -21,17 +21,17 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
                 let mut p = [0f32; 3];
                 for c in &mut p {
                     let w = words.next().ok_or_else(|| {
-                        Error::invalid(format!(
-                            "{name}: line {no}: vertex has fewer than 3 coordinates"
-                        ))
+                        Error::file(name, Some(no), "vertex has fewer than 3 coordinates")
                     })?;
                     *c = w.parse().map_err(|_| {
-                        Error::invalid(format!("{name}: line {no}: bad vertex coordinate '{w}'"))
+                        Error::file(name, Some(no), format!("bad vertex coordinate '{w}'"))
                     })?;
                     if !c.is_finite() {
-                        return Err(Error::invalid(format!(
-                            "{name}: line {no}: non-finite vertex coordinate '{w}'"
-                        )));
+                        return Err(Error::file(
+                            name,
+                            Some(no),
+                            format!("non-finite vertex coordinate '{w}'"),
+                        ));
                     }
                 }
                 positions.push(p);
@@ -41,22 +41,27 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
                 for w in words {
                     let first = w.split('/').next().unwrap_or("");
                     let i: i64 = first.parse().map_err(|_| {
-                        Error::invalid(format!("{name}: line {no}: bad face corner '{w}'"))
+                        Error::file(name, Some(no), format!("bad face corner '{w}'"))
                     })?;
                     let n = positions.len() as i64;
                     let idx = if i > 0 { i - 1 } else { n + i };
                     if i == 0 || idx < 0 || idx >= n {
-                        return Err(Error::invalid(format!(
-                            "{name}: line {no}: face refers to vertex {i} but {n} vertices are defined so far"
-                        )));
+                        return Err(Error::file(
+                            name,
+                            Some(no),
+                            format!(
+                                "face refers to vertex {i} but {n} vertices are defined so far"
+                            ),
+                        ));
                     }
                     poly.push(idx as u32);
                 }
                 if poly.len() < 3 {
-                    return Err(Error::invalid(format!(
-                        "{name}: line {no}: face has {} vertices (a face needs at least 3)",
-                        poly.len()
-                    )));
+                    return Err(Error::file(
+                        name,
+                        Some(no),
+                        format!("face has {} vertices (a face needs at least 3)", poly.len()),
+                    ));
                 }
                 for j in 1..poly.len() - 1 {
                     triangles.push([poly[0], poly[j], poly[j + 1]]);

@@ -7,10 +7,14 @@ use crate::{Error, Result};
 /// The input as UTF-8 text, or an error naming the byte offset of the first invalid byte.
 pub(super) fn as_text<'a>(name: &str, bytes: &'a [u8]) -> Result<&'a str> {
     std::str::from_utf8(bytes).map_err(|e| {
-        Error::invalid(format!(
-            "{name}: not a text file (invalid UTF-8 at byte offset {})",
-            e.valid_up_to()
-        ))
+        Error::file(
+            name,
+            None,
+            format!(
+                "not a text file (invalid UTF-8 at byte offset {})",
+                e.valid_up_to()
+            ),
+        )
     })
 }
 
@@ -25,13 +29,15 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
         .filter(|(_, l)| !l.trim().is_empty());
     let (no, first) = lines
         .next()
-        .ok_or_else(|| Error::invalid(format!("{name}: OFF file has no header")))?;
+        .ok_or_else(|| Error::file(name, None, "OFF file has no header"))?;
     let mut words = first.split_whitespace();
     let magic = words.next().unwrap_or("").trim_start_matches('\u{feff}');
     let prefix = magic.strip_suffix("OFF").ok_or_else(|| {
-        Error::invalid(format!(
-            "{name}: line {no}: not an OFF file (header '{magic}')"
-        ))
+        Error::file(
+            name,
+            Some(no),
+            format!("not an OFF file (header '{magic}')"),
+        )
     })?;
     if prefix.contains('4') || prefix.contains('n') {
         return Err(Error::NotSupported(format!(
@@ -39,17 +45,21 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
         )));
     }
     if !prefix.chars().all(|c| "STCN".contains(c)) {
-        return Err(Error::invalid(format!(
-            "{name}: line {no}: not an OFF file (header '{magic}')"
-        )));
+        return Err(Error::file(
+            name,
+            Some(no),
+            format!("not an OFF file (header '{magic}')"),
+        ));
     }
     let mut counts: Vec<&str> = words.collect();
     let mut counts_line = no;
     if counts.is_empty() {
         let (n, l) = lines.next().ok_or_else(|| {
-            Error::invalid(format!(
-                "{name}: OFF file ends before the vertex and face counts"
-            ))
+            Error::file(
+                name,
+                None,
+                "OFF file ends before the vertex and face counts",
+            )
         })?;
         counts = l.split_whitespace().collect();
         counts_line = n;
@@ -59,9 +69,11 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
             .get(i)
             .and_then(|w| w.parse::<usize>().ok())
             .ok_or_else(|| {
-                Error::invalid(format!(
-                    "{name}: line {counts_line}: bad or missing {what} count"
-                ))
+                Error::file(
+                    name,
+                    Some(counts_line),
+                    format!("bad or missing {what} count"),
+                )
             })
     };
     let nv = count(0, "vertex")?;
@@ -72,28 +84,32 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
     let mut last_line = counts_line;
     for i in 0..nv {
         let (no, l) = lines.next().ok_or_else(|| {
-            Error::invalid(format!(
-                "{name}: OFF file declares {nv} vertices but ends after {i} (line {last_line})"
-            ))
+            Error::file(
+                name,
+                None,
+                format!("OFF file declares {nv} vertices but ends after {i} (line {last_line})"),
+            )
         })?;
         last_line = no;
         let mut p = [0f32; 3];
         let mut w = l.split_whitespace();
         for c in &mut p {
             let s = w.next().ok_or_else(|| {
-                Error::invalid(format!(
-                    "{name}: line {no}: vertex {i} has fewer than 3 coordinates"
-                ))
+                Error::file(
+                    name,
+                    Some(no),
+                    format!("vertex {i} has fewer than 3 coordinates"),
+                )
             })?;
             *c = s.parse().map_err(|_| {
-                Error::invalid(format!(
-                    "{name}: line {no}: vertex {i}: bad coordinate '{s}'"
-                ))
+                Error::file(name, Some(no), format!("vertex {i}: bad coordinate '{s}'"))
             })?;
             if !c.is_finite() {
-                return Err(Error::invalid(format!(
-                    "{name}: line {no}: vertex {i}: non-finite coordinate '{s}'"
-                )));
+                return Err(Error::file(
+                    name,
+                    Some(no),
+                    format!("vertex {i}: non-finite coordinate '{s}'"),
+                ));
             }
         }
         positions.push(p);
@@ -101,36 +117,43 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
     let mut poly = Vec::new();
     for f in 0..nf {
         let (no, l) = lines.next().ok_or_else(|| {
-            Error::invalid(format!(
-                "{name}: OFF file declares {nf} faces but ends after {f} (line {last_line})"
-            ))
+            Error::file(
+                name,
+                None,
+                format!("OFF file declares {nf} faces but ends after {f} (line {last_line})"),
+            )
         })?;
         last_line = no;
         let mut w = l.split_whitespace();
-        let n: usize = w.next().and_then(|s| s.parse().ok()).ok_or_else(|| {
-            Error::invalid(format!("{name}: line {no}: face {f}: bad vertex count"))
-        })?;
+        let n: usize = w
+            .next()
+            .and_then(|s| s.parse().ok())
+            .ok_or_else(|| Error::file(name, Some(no), format!("face {f}: bad vertex count")))?;
         if n < 3 {
-            return Err(Error::invalid(format!(
-                "{name}: line {no}: face {f} has {n} vertices (a face needs at least 3)"
-            )));
+            return Err(Error::file(
+                name,
+                Some(no),
+                format!("face {f} has {n} vertices (a face needs at least 3)"),
+            ));
         }
         poly.clear();
         for _ in 0..n {
             let s = w.next().ok_or_else(|| {
-                Error::invalid(format!(
-                    "{name}: line {no}: face {f} lists fewer than {n} vertices"
-                ))
+                Error::file(
+                    name,
+                    Some(no),
+                    format!("face {f} lists fewer than {n} vertices"),
+                )
             })?;
             let v: usize = s.parse().map_err(|_| {
-                Error::invalid(format!(
-                    "{name}: line {no}: face {f}: bad vertex index '{s}'"
-                ))
+                Error::file(name, Some(no), format!("face {f}: bad vertex index '{s}'"))
             })?;
             if v >= nv {
-                return Err(Error::invalid(format!(
-                    "{name}: line {no}: face {f} refers to vertex {v} but there are {nv} vertices"
-                )));
+                return Err(Error::file(
+                    name,
+                    Some(no),
+                    format!("face {f} refers to vertex {v} but there are {nv} vertices"),
+                ));
             }
             poly.push(v as u32);
         }

@@ -106,16 +106,18 @@ struct Header {
 }
 
 fn parse_header(name: &str, bytes: &[u8]) -> Result<Header> {
-    let bad = |line: usize, msg: String| Error::invalid(format!("{name}: line {line}: {msg}"));
+    let bad = |line: usize, msg: String| Error::file(name, Some(line), msg);
     let mut pos = 0;
     let mut line_no = 0;
     let mut format = None;
     let mut elements: Vec<Element> = Vec::new();
     loop {
         if pos >= bytes.len() {
-            return Err(Error::invalid(format!(
-                "{name}: PLY header has no 'end_header' line (file ends at line {line_no})"
-            )));
+            return Err(Error::file(
+                name,
+                None,
+                format!("PLY header has no 'end_header' line (file ends at line {line_no})"),
+            ));
         }
         let end = bytes[pos..]
             .iter()
@@ -130,9 +132,11 @@ fn parse_header(name: &str, bytes: &[u8]) -> Result<Header> {
         let words: Vec<&str> = text.split_whitespace().collect();
         if line_no == 1 {
             if text.trim() != "ply" {
-                return Err(Error::invalid(format!(
-                    "{name}: not a PLY file (first line must be 'ply')"
-                )));
+                return Err(Error::file(
+                    name,
+                    None,
+                    "not a PLY file (first line must be 'ply')",
+                ));
             }
             continue;
         }
@@ -210,7 +214,7 @@ fn parse_header(name: &str, bytes: &[u8]) -> Result<Header> {
         }
     }
     let format =
-        format.ok_or_else(|| Error::invalid(format!("{name}: PLY header has no 'format' line")))?;
+        format.ok_or_else(|| Error::file(name, None, "PLY header has no 'format' line"))?;
     Ok(Header {
         format,
         elements,
@@ -235,8 +239,8 @@ enum Body<'a> {
 
 /// Why a value could not be read; the caller adds the element and property.
 enum ReadFail {
-    End { at: String },
-    Bad { at: String, token: String },
+    End { at: At },
+    Bad { at: At, token: String },
 }
 
 /// A place in a PLY body: a line of an ASCII body or a byte offset in a binary one.
@@ -252,6 +256,15 @@ impl std::fmt::Display for At {
             At::Line(l) => write!(f, "line {l}"),
             At::Offset(p) => write!(f, "byte offset {p}"),
         }
+    }
+}
+
+/// The error `what` in PLY file `name` at `at`: on its line in an ASCII body, at a byte
+/// offset (said in `what`) in a binary one.
+fn err_at(name: &str, at: At, what: impl std::fmt::Display) -> Error {
+    match at {
+        At::Line(l) => Error::file(name, Some(l), what.to_string()),
+        At::Offset(p) => Error::file(name, None, format!("byte offset {p}: {what}")),
     }
 }
 
@@ -277,7 +290,7 @@ impl Body<'_> {
                 let n = t.size();
                 if data.len() - *pos < n {
                     return Err(ReadFail::End {
-                        at: format!("byte offset {pos}"),
+                        at: At::Offset(*pos),
                     });
                 }
                 let v = t.decode(&data[*pos..*pos + n], *big);
@@ -293,7 +306,7 @@ impl Body<'_> {
                 }
                 if *pos >= text.len() {
                     return Err(ReadFail::End {
-                        at: format!("line {line}"),
+                        at: At::Line(*line),
                     });
                 }
                 let start = *pos;
@@ -312,7 +325,7 @@ impl Body<'_> {
                     })
                 };
                 parsed.ok_or_else(|| ReadFail::Bad {
-                    at: format!("line {line}"),
+                    at: At::Line(*line),
                     token: tok.chars().take(40).collect(),
                 })
             }
@@ -327,7 +340,7 @@ impl Body<'_> {
                 let bytes = n.saturating_mul(t.size());
                 if data.len() - *pos < bytes {
                     return Err(ReadFail::End {
-                        at: format!("byte offset {}", data.len()),
+                        at: At::Offset(data.len()),
                     });
                 }
                 *pos += bytes;
@@ -369,10 +382,11 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
         let role_vertex = el.name == "vertex";
         let role_face = el.name == "face";
         if role_vertex && positions.is_some() || role_face && triangles.is_some() {
-            return Err(Error::invalid(format!(
-                "{name}: PLY header declares element '{}' twice",
-                el.name
-            )));
+            return Err(Error::file(
+                name,
+                None,
+                format!("PLY header declares element '{}' twice", el.name),
+            ));
         }
         let mut xyz = [usize::MAX; 3];
         if role_vertex {
@@ -382,14 +396,18 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
                     .iter()
                     .position(|p| p.name == *axis)
                     .ok_or_else(|| {
-                        Error::invalid(format!(
-                            "{name}: PLY element 'vertex' has no property '{axis}'"
-                        ))
+                        Error::file(
+                            name,
+                            None,
+                            format!("PLY element 'vertex' has no property '{axis}'"),
+                        )
                     })?;
                 if !matches!(el.props[i].kind, Kind::Scalar(_)) {
-                    return Err(Error::invalid(format!(
-                        "{name}: PLY vertex property '{axis}' is a list"
-                    )));
+                    return Err(Error::file(
+                        name,
+                        None,
+                        format!("PLY vertex property '{axis}' is a list"),
+                    ));
                 }
                 xyz[a] = i;
             }
@@ -404,15 +422,19 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
                         && matches!(p.kind, Kind::List { .. })
                 })
                 .ok_or_else(|| {
-                    Error::invalid(format!(
-                        "{name}: PLY element 'face' has no list property 'vertex_indices'"
-                    ))
+                    Error::file(
+                        name,
+                        None,
+                        "PLY element 'face' has no list property 'vertex_indices'",
+                    )
                 })?;
             if let Kind::List { item, .. } = el.props[index_prop].kind {
                 if item.is_float() {
-                    return Err(Error::invalid(format!(
-                        "{name}: PLY face indices have floating-point type"
-                    )));
+                    return Err(Error::file(
+                        name,
+                        None,
+                        "PLY face indices have floating-point type",
+                    ));
                 }
             }
         }
@@ -447,12 +469,12 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
         for i in 0..el.count {
             let fail = |f: ReadFail, prop: &str| {
                 match f {
-                ReadFail::End { at } => Error::invalid(format!(
-                    "{name}: PLY data is truncated: element '{}' {i} of {} (property '{prop}') is short, file ends at {at}",
+                ReadFail::End { at } => err_at(name, at, format!(
+                    "PLY data is truncated: element '{}' {i} of {} (property '{prop}') is short, the file ends here",
                     el.name, el.count
                 )),
-                ReadFail::Bad { at, token } => Error::invalid(format!(
-                    "{name}: {at}: bad value '{token}' for property '{prop}' of element '{}' {i}",
+                ReadFail::Bad { at, token } => err_at(name, at, format!(
+                    "bad value '{token}' for property '{prop}' of element '{}' {i}",
                     el.name
                 )),
             }
@@ -472,15 +494,16 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
                         let at = body.at();
                         let n = body.value(count).map_err(|f| fail(f, &prop.name))?;
                         if n < 0.0 {
-                            return Err(Error::invalid(format!(
-                                "{name}: {at}: negative list length {n} in element '{}' {i}",
-                                el.name
-                            )));
+                            return Err(err_at(
+                                name,
+                                at,
+                                format!("negative list length {n} in element '{}' {i}", el.name),
+                            ));
                         }
                         let n = n as usize;
                         if !is_ascii && n.saturating_mul(item.size()) > body.remaining() {
-                            return Err(Error::invalid(format!(
-                                "{name}: PLY data is truncated: element '{}' {i} of {} lists {n} values but the file ends first ({at})",
+                            return Err(err_at(name, at, format!(
+                                "PLY data is truncated: element '{}' {i} of {} lists {n} values but the file ends first",
                                 el.name, el.count
                             )));
                         }
@@ -490,16 +513,20 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
                                 let at = body.at();
                                 let v = body.value(item).map_err(|f| fail(f, &prop.name))?;
                                 if !(0.0..=u32::MAX as f64).contains(&v) {
-                                    return Err(Error::invalid(format!(
-                                        "{name}: {at}: face {i} has invalid vertex index {v}"
-                                    )));
+                                    return Err(err_at(
+                                        name,
+                                        at,
+                                        format!("face {i} has invalid vertex index {v}"),
+                                    ));
                                 }
                                 poly.push(v as u32);
                             }
                             if n < 3 {
-                                return Err(Error::invalid(format!(
-                                    "{name}: {at}: face {i} has {n} vertices (a face needs at least 3)"
-                                )));
+                                return Err(err_at(
+                                    name,
+                                    at,
+                                    format!("face {i} has {n} vertices (a face needs at least 3)"),
+                                ));
                             }
                             for j in 1..n - 1 {
                                 tris.push([poly[0], poly[j], poly[j + 1]]);
@@ -521,10 +548,10 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
             triangles = Some(tris);
         }
     }
-    let positions = positions
-        .ok_or_else(|| Error::invalid(format!("{name}: PLY file has no 'vertex' element")))?;
-    let triangles = triangles
-        .ok_or_else(|| Error::invalid(format!("{name}: PLY file has no 'face' element")))?;
+    let positions =
+        positions.ok_or_else(|| Error::file(name, None, "PLY file has no 'vertex' element"))?;
+    let triangles =
+        triangles.ok_or_else(|| Error::file(name, None, "PLY file has no 'face' element"))?;
     Ok(Mesh {
         positions,
         triangles,
@@ -575,6 +602,48 @@ mod tests {
         0 0 0 1\n1 0 0 2\n1 1 0 3\n0 1 0 4\n\
         3 0 1 2 7\n\
         9 4 0 1 2 3\n1 3 0 2 3\n";
+
+    /// The `Invalid::File` of `read` on `text`: its file, line and what.
+    fn file_error(text: &str) -> (String, Option<usize>, String) {
+        match read("bad.ply", text.as_bytes()) {
+            Err(Error::Invalid(crate::error::Invalid::File { file, line, what })) => {
+                (file, line, what)
+            }
+            other => panic!("expected Invalid::File, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn syntax_errors_give_the_file_and_line() {
+        // A header line that is not a PLY keyword's form: line 4.
+        let (file, line, what) = file_error(
+            "ply\nformat ascii 1.0\nelement vertex 1\nproperty floot x\nend_header\n0\n",
+        );
+        assert_eq!((file.as_str(), line), ("bad.ply", Some(4)));
+        assert!(what.contains("floot"), "{what}");
+        // A bad value in the body: the vertex on line 11 of ASCII.
+        let text = ASCII.replace("1 1 0 3", "1 x 0 3");
+        let (_, line, what) = file_error(&text);
+        assert_eq!(line, Some(18), "{what}");
+        assert!(
+            what.contains("'x'") && what.contains("property 'y'"),
+            "{what}"
+        );
+        // A binary body has no lines: the byte offset is in the message.
+        let b = binary(false);
+        let e = read("bad.ply", &b[..b.len() - 3]).unwrap_err();
+        match &e {
+            Error::Invalid(crate::error::Invalid::File { line, what, .. }) => {
+                assert_eq!(*line, None);
+                assert!(
+                    what.contains("byte offset") && what.contains("truncated"),
+                    "{what}"
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(e.to_string().starts_with("bad.ply: byte offset "), "{e}");
+    }
 
     #[test]
     fn ascii_with_extra_properties_and_elements() {

@@ -29,14 +29,20 @@ pub(super) fn read(name: &str, bytes: &[u8]) -> Result<Mesh> {
         return read_ascii(name, bytes);
     }
     match binary_count {
-        Some(n) => Err(Error::invalid(format!(
-            "{name}: binary STL header declares {n} triangles ({} bytes) but the file has {} bytes",
-            BINARY_HEADER as u64 + n * BINARY_TRIANGLE as u64,
-            bytes.len()
-        ))),
-        None => Err(Error::invalid(format!(
-            "{name}: not an STL file (too short for binary and does not start with 'solid')"
-        ))),
+        Some(n) => Err(Error::file(
+            name,
+            None,
+            format!(
+                "binary STL header declares {n} triangles ({} bytes) but the file has {} bytes",
+                BINARY_HEADER as u64 + n * BINARY_TRIANGLE as u64,
+                bytes.len()
+            ),
+        )),
+        None => Err(Error::file(
+            name,
+            None,
+            "not an STL file (too short for binary and does not start with 'solid')",
+        )),
     }
 }
 
@@ -64,7 +70,7 @@ fn read_ascii(name: &str, bytes: &[u8]) -> Result<Mesh> {
     for (no, line) in text.lines().enumerate() {
         let no = no + 1;
         let mut w = line.split_whitespace();
-        let bad = |msg: String| Error::invalid(format!("{name}: line {no}: {msg}"));
+        let bad = |msg: String| Error::file(name, Some(no), msg);
         match w.next() {
             None | Some("solid") | Some("endsolid") | Some("facet") | Some("endfacet") => {}
             Some("outer") => {
@@ -109,9 +115,7 @@ fn read_ascii(name: &str, bytes: &[u8]) -> Result<Mesh> {
         }
     }
     if loop_open {
-        return Err(Error::invalid(format!(
-            "{name}: ASCII STL ends inside a facet"
-        )));
+        return Err(Error::file(name, None, "ASCII STL ends inside a facet"));
     }
     Ok(super::index_soup(&corners))
 }

@@ -234,15 +234,17 @@ pub(crate) fn grid_for(mesh: &Mesh, sizing: Sizing, name: &Path) -> Result<Grid>
     Grid::around(lo, hi, sizing).map_err(|e| named(name, e))
 }
 
-/// Puts the input's name in front of an error that does not name it yet.
+/// Puts the input's name in front of an error of a step after reading it (the readers name
+/// their files already): an error in words becomes one in `path` ([`Error::in_file`]); a
+/// `.sdv` format error, which the library reports without a file, is about to be printed, so
+/// it becomes its message in `path`.
 pub(crate) fn named(path: &Path, e: Error) -> Error {
-    let p = path.display().to_string();
+    let p = path.display();
     match e {
-        Error::Invalid(m) if !m.contains(&p) => Error::Invalid(format!("{p}: {m}")),
-        e @ Error::Truncated { .. } => Error::Invalid(format!("{p}: {e}")),
-        Error::TooLarge(m) if !m.contains(&p) => Error::TooLarge(format!("{p}: {m}")),
-        Error::NotSupported(m) if !m.contains(&p) => Error::NotSupported(format!("{p}: {m}")),
-        other => other,
+        e @ (Error::Invalid(libsdv::error::Invalid::Format(_)) | Error::Truncated { .. }) => {
+            Error::file(p, None, e.to_string())
+        }
+        e => e.in_file(p),
     }
 }
 
