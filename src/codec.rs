@@ -7,6 +7,7 @@ use crate::coder::{self, CoderOptions, Entropy, PassKind};
 use crate::distance::{mesh_distance_with_progress, DistanceStats, SignOptions, Signing};
 use crate::format::{self, header, Header, PassEntry, SdvFile, SubbandEntry, UpAxis};
 use crate::progress::{Progress, Stage};
+use crate::source::{read_range, ByteSource};
 use crate::threshold::{threshold, ThresholdMode, ThresholdStats};
 use crate::volume::Sizing;
 use crate::wavelet::{estimate, lifting, quantize, Layout};
@@ -430,6 +431,27 @@ impl Default for Limits {
     }
 }
 
+/// `TooLarge` when a file with `h` exceeds `limits` (checked before anything is allocated).
+pub(crate) fn check_limits(h: &Header, limits: &Limits) -> Result<()> {
+    let [nx, ny, nz] = h.dims;
+    let n = nx as u64 * ny as u64 * nz as u64;
+    if n > limits.max_samples as u64 {
+        return Err(Error::TooLarge(format!(
+            "grid {nx}x{ny}x{nz} has {n} samples; this decoder's limit is {}",
+            limits.max_samples
+        )));
+    }
+    let need = n.saturating_mul(DECODE_BYTES_PER_SAMPLE);
+    if need > limits.max_memory {
+        return Err(Error::TooLarge(format!(
+            "grid {nx}x{ny}x{nz} needs about {} MiB to decode; the limit is {} MiB",
+            need >> 20,
+            limits.max_memory >> 20
+        )));
+    }
+    Ok(())
+}
+
 impl Decoder {
     /// Reads and checks the headers of `bytes`, which may be any prefix of a file that
     /// reaches the payload, within the default [`Limits`].
@@ -437,27 +459,54 @@ impl Decoder {
         Decoder::open_with(bytes, &Limits::default())
     }
 
-    /// [`Decoder::open`] within `limits`.
+    /// [`Decoder::open`] within `limits`: [`Decoder::open_source`] over a slice.
     pub fn open_with(bytes: &[u8], limits: &Limits) -> Result<Decoder> {
-        let read = format::read(bytes)?;
+        Decoder::open_source(&bytes, limits)
+    }
+
+    /// Opens the file `src` holds (or a prefix of one), within `limits`: reads the header
+    /// chunks, checks the grid against `limits` before anything is allocated for it, then
+    /// reads the payload, all through [`ByteSource::read_at`]. A source in memory is
+    /// borrowed, not copied. The errors are [`Decoder::open`]'s for the same bytes (for a
+    /// source of unknown length, trailing bytes are counted up to one).
+    pub fn open_source(src: &dyn ByteSource, limits: &Limits) -> Result<Decoder> {
+        if let Some(bytes) = src.as_bytes() {
+            return Decoder::from_read(format::read(bytes)?, limits);
+        }
+        let len = src.len().map(|n| usize::try_from(n).unwrap_or(usize::MAX));
+        let cap = |n: usize| len.map_or(n, |l| n.min(l));
+        // The header: a growing prefix, until it reaches the payload or the source ends.
+        let mut bytes = Vec::new();
+        let mut want = cap(4096);
+        let read = loop {
+            let more = read_range(src, bytes.len() as u64, want - bytes.len())?;
+            let ended = bytes.len() + more.len() < want || len == Some(want);
+            bytes.extend_from_slice(&more);
+            match format::read(&bytes) {
+                Err(Error::Truncated { need, .. }) if !ended => {
+                    want = cap(need.max(2 * bytes.len()));
+                }
+                r => break r?,
+            }
+        };
+        let end = read.payload_offset + read.payload_total + 4;
+        // The header alone first: a grid beyond the limits reads no payload.
+        Decoder::from_read(read, limits)?;
+        // The rest of the file, and a byte past its end (or all that is there) to tell
+        // trailing bytes.
+        let to = len.unwrap_or(end + 1).max(end);
+        if bytes.len() < to {
+            let more = read_range(src, bytes.len() as u64, to - bytes.len())?;
+            bytes.extend_from_slice(&more);
+        }
+        Decoder::from_read(format::read(&bytes)?, limits)
+    }
+
+    /// The decoder of what [`format::read`] found, within `limits`.
+    pub(crate) fn from_read(read: format::Read, limits: &Limits) -> Result<Decoder> {
         let layout = read.file.header.validate()?;
         quantize::check_step(read.file.header.quant_step)?;
-        let [nx, ny, nz] = read.file.header.dims;
-        let n = nx as u64 * ny as u64 * nz as u64;
-        if n > limits.max_samples as u64 {
-            return Err(Error::TooLarge(format!(
-                "grid {nx}x{ny}x{nz} has {n} samples; this decoder's limit is {}",
-                limits.max_samples
-            )));
-        }
-        let need = n.saturating_mul(DECODE_BYTES_PER_SAMPLE);
-        if need > limits.max_memory {
-            return Err(Error::TooLarge(format!(
-                "grid {nx}x{ny}x{nz} needs about {} MiB to decode; the limit is {} MiB",
-                need >> 20,
-                limits.max_memory >> 20
-            )));
-        }
+        check_limits(&read.file.header, limits)?;
         Ok(Decoder { read, layout })
     }
 
@@ -549,24 +598,46 @@ impl Decoder {
         rec: Reconstruction,
         progress: Progress<'_>,
     ) -> Result<Decoded> {
+        self.check_level(level)?;
+        progress.report(Stage::Decoding, 0.0)?;
+        // The coefficients take about two thirds of a decode's time, the inverse the rest.
+        let d = self.decode_coefficients_with(budget, progress.part(0.0, COEFFICIENT_SHARE))?;
+        self.reconstruct(d, !self.read.truncated, level, rec, progress)
+    }
+
+    /// `Invalid` for a level beyond [`Decoder::levels`].
+    pub(crate) fn check_level(&self, level: usize) -> Result<()> {
         if level > self.levels() {
             return Err(Error::invalid(format!(
                 "level {level} asked for, but this file has levels 0 to {}",
                 self.levels()
             )));
         }
+        Ok(())
+    }
+
+    /// The rest of a decode once the coefficients `d` are known, the one path of
+    /// [`Decoder`] and [`StreamDecoder`](crate::stream::StreamDecoder): the estimate of what
+    /// the prefix leaves unknown (§13.8a), the inverse transform to `level` and the
+    /// dequantisation; `whole` when every byte of the file is present and checked. Reports
+    /// to `progress` from [`COEFFICIENT_SHARE`] to 1.
+    pub(crate) fn reconstruct(
+        &self,
+        d: coder::Decoded,
+        whole: bool,
+        level: usize,
+        rec: Reconstruction,
+        progress: Progress<'_>,
+    ) -> Result<Decoded> {
         let h = &self.read.file.header;
-        progress.report(Stage::Decoding, 0.0)?;
-        // The coefficients take about two thirds of a decode's time, the inverse the rest.
-        let d = self.decode_coefficients_with(budget, progress.part(0.0, 0.65))?;
-        progress.report(Stage::Decoding, 0.65)?;
+        progress.report(Stage::Decoding, COEFFICIENT_SHARE)?;
         let bound = self.estimate_bounds(&d, rec);
         let (coarse, extent) = lifting::inverse_into_estimated_with(
             d.coeffs,
             &self.layout,
             level,
             &bound,
-            progress.part(0.65, 0.98),
+            progress.part(COEFFICIENT_SHARE, 0.98),
         )?;
         let full = self.grid();
         let grid = Grid {
@@ -582,7 +653,7 @@ impl Decoder {
             },
             bytes_used: self.read.payload_offset + d.bytes_used,
             passes_complete: d.passes_complete,
-            complete: d.complete && !self.read.truncated,
+            complete: d.complete && whole,
         })
     }
 
@@ -611,11 +682,20 @@ impl Decoder {
         budget: Budget,
         progress: Progress<'_>,
     ) -> Result<coder::Decoded> {
-        let h = &self.read.file.header;
         let payload = &self.read.file.payload;
-        let (prefix, max_passes) = match budget {
-            Budget::All => (payload.len(), None),
-            Budget::Passes(k) => (payload.len(), Some(k)),
+        let (prefix, max_passes) = self.budget_prefix(budget, payload.len())?;
+        self.coefficients_of(&payload[..prefix], max_passes, progress)
+    }
+
+    /// The payload bytes (of `present`) and the passes `budget` lets a decode use.
+    pub(crate) fn budget_prefix(
+        &self,
+        budget: Budget,
+        present: usize,
+    ) -> Result<(usize, Option<usize>)> {
+        Ok(match budget {
+            Budget::All => (present, None),
+            Budget::Passes(k) => (present, Some(k)),
             Budget::Bytes(n) => {
                 let off = self.read.payload_offset;
                 if n < off {
@@ -623,9 +703,15 @@ impl Decoder {
                         "budget of {n} bytes ends inside the headers, which take {off} bytes"
                     )));
                 }
-                ((n - off).min(payload.len()), None)
+                ((n - off).min(present), None)
             }
-        };
+        })
+    }
+
+    /// What the coder needs from the header: the subband weights, the pass ends (§7), the
+    /// prediction scale and the entropy coder.
+    pub(crate) fn coder_params(&self) -> Result<(Vec<u8>, Vec<usize>, u32, Entropy)> {
+        let h = &self.read.file.header;
         let entropy = Entropy::from_u8(h.entropy)?;
         let weights: Vec<u8> = self.read.file.subbands.iter().map(|s| s.weight).collect();
         let ends: Vec<usize> = self
@@ -635,19 +721,39 @@ impl Decoder {
             .iter()
             .map(|p| p.end as usize)
             .collect();
+        Ok((weights, ends, coder::scale(h.cell, h.quant_step), entropy))
+    }
+
+    /// One-shot coder decode of `payload` (a prefix of this file's), at most `max_passes`.
+    pub(crate) fn coefficients_of(
+        &self,
+        payload: &[u8],
+        max_passes: Option<usize>,
+        progress: Progress<'_>,
+    ) -> Result<coder::Decoded> {
+        let (weights, ends, scale, entropy) = self.coder_params()?;
         coder::decode_with(
-            &payload[..prefix],
+            payload,
             &ends,
             &self.layout,
-            h.top_plane,
+            self.read.file.header.top_plane,
             &weights,
-            coder::scale(h.cell, h.quant_step),
+            scale,
             entropy,
             max_passes,
             progress,
         )
     }
+
+    /// This decoder with its payload taken out (the header alone), and the payload.
+    pub(crate) fn into_parts(mut self) -> (Decoder, Vec<u8>) {
+        let payload = std::mem::take(&mut self.read.file.payload);
+        (self, payload)
+    }
 }
+
+/// The share of a decode's progress that the coefficients take (the inverse the rest).
+pub(crate) const COEFFICIENT_SHARE: f64 = 0.65;
 
 /// [`encode_volume_to_psnr`] of the mesh's distance volume, measured against the mesh.
 pub fn encode_mesh_to_psnr(

@@ -19,6 +19,8 @@ pub mod io;
 pub mod mesh;
 pub mod metric;
 pub mod progress;
+pub mod source;
+pub mod stream;
 pub mod surface;
 pub mod threshold;
 pub mod volume;

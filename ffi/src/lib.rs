@@ -12,11 +12,12 @@
 
 mod threads;
 
-use libsdv::codec::{self, Budget, Decoder, EncodeOptions, Limits, DECODE_BYTES_PER_SAMPLE};
+use libsdv::codec::{self, Budget, EncodeOptions, Limits, Reconstruction, DECODE_BYTES_PER_SAMPLE};
 use libsdv::coder::Entropy;
 use libsdv::distance::Signing;
 use libsdv::format::header::{self, UpAxis};
 use libsdv::progress::{Progress, Reporter, Stage};
+use libsdv::stream::{Status, StreamDecoder, StreamInfo};
 use libsdv::volume::Sizing;
 use libsdv::{Error, Grid, Mesh, Volume};
 use std::cell::Cell;
@@ -159,14 +160,11 @@ pub struct sdv_volume {
 }
 
 /// A decoder: opened on a whole file or a prefix, or fed bytes as they arrive.
+// A thin layer over the library's `stream::StreamDecoder`, which holds the bytes.
 pub struct sdv_decoder {
-    bytes: Vec<u8>,
-    /// Opened once the header is complete; reopened when bytes arrived since.
-    open: Option<Decoder>,
-    opened_at: usize,
+    stream: StreamDecoder,
     /// The ABI minor of the caller that created it (which fields of `sdv_info` it knows).
     minor: u32,
-    limits: Limits,
     /// Set by `sdv_decoder_set_memory_limit`; 0 for the default.
     memory_limit: u64,
     progress: Option<Callback>,
@@ -1201,70 +1199,11 @@ pub unsafe extern "C" fn sdv_buffer_free(buf: *mut sdv_buffer) {
 // ---------------------------------------------------------------------------------------------
 // Decoding.
 
-/// True for the format's error for a prefix that ends before the payload starts.
-fn is_short(e: &Error) -> bool {
-    matches!(e, Error::Truncated { .. })
-}
-
-/// A lower bound on the header length of the file `bytes` begins (spec/SDV.md §4, §8.1), from
-/// the chunk lengths present: each chunk whose length is in counts in full, each required
-/// chunk not yet seen at its smallest, and DATA's length and tag last. It is the exact length
-/// once the length and tag of the last chunk before DATA are in.
-fn header_bound(bytes: &[u8]) -> usize {
-    const SIGNATURE: usize = 8;
-    const FRAMING: usize = 12;
-    const HEAD_LEN: usize = 64;
-    let u32_at = |at: usize| -> Option<usize> {
-        let b = bytes.get(at..at + 4)?;
-        Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
-    };
-    let (mut head, mut band, mut pass) = (false, false, false);
-    let mut steps = 0usize;
-    // The smallest the required chunks not seen yet can be, then DATA's length and tag.
-    let rest = |head: bool, band: bool, pass: bool, steps: usize| {
-        let mut n = FRAMING - 4;
-        if !head {
-            n += FRAMING + HEAD_LEN;
-        }
-        if !band {
-            n += FRAMING + steps + 1;
-        }
-        if !pass {
-            n += FRAMING;
-        }
-        n
-    };
-    let mut pos = SIGNATURE;
-    loop {
-        let (Some(len), Some(tag)) = (u32_at(pos), bytes.get(pos + 4..pos + 8)) else {
-            return pos + rest(head, band, pass, steps);
-        };
-        match tag {
-            b"DATA" => return pos + FRAMING - 4,
-            b"HEAD" => {
-                head = true;
-                steps = bytes.get(pos + 8 + 56).map_or(0, |&s| s as usize);
-            }
-            b"BAND" => band = true,
-            b"PASS" => pass = true,
-            _ => {}
-        }
-        let end = pos.saturating_add(FRAMING).saturating_add(len);
-        if end > bytes.len() {
-            return end.saturating_add(rest(head, band, pass, steps));
-        }
-        pos = end;
-    }
-}
-
 impl sdv_decoder {
     fn new(minor: u32) -> sdv_decoder {
         sdv_decoder {
-            bytes: Vec::new(),
-            open: None,
-            opened_at: 0,
+            stream: StreamDecoder::new(),
             minor,
-            limits: Limits::default(),
             memory_limit: 0,
             progress: None,
         }
@@ -1272,9 +1211,7 @@ impl sdv_decoder {
 
     /// The file size the header declares, once it is known.
     fn file_bytes(&self) -> Option<usize> {
-        self.open
-            .as_ref()
-            .map(|d| d.payload_offset() + d.payload_total() + 4)
+        self.stream.info().map(|i| i.file_len())
     }
 
     /// The limits a decode is held to now: the caller's memory limit, or the default's.
@@ -1288,7 +1225,7 @@ impl sdv_decoder {
 
     /// Appends `data`; on failure the decoder is as it was.
     fn append(&mut self, data: &[u8]) -> R<sdv_status> {
-        let old = self.bytes.len();
+        let old = self.stream.len();
         if let Some(total) = self.file_bytes() {
             if data.len() > total - old {
                 return Err(fail(
@@ -1300,58 +1237,39 @@ impl sdv_decoder {
                 ));
             }
         }
-        self.bytes.try_reserve(data.len()).map_err(|_| {
+        self.stream.try_reserve(data.len()).map_err(|_| {
             fail(
                 SDV_ERR_NO_MEMORY,
                 format!("cannot grow the buffer to {} bytes", old + data.len()),
             )
         })?;
-        self.bytes.extend_from_slice(data);
-        // The payload cannot be wrong until it is whole (its CRC follows it): open only to
-        // read the header, and again to check the finished file.
-        if self.open.is_some() && Some(self.bytes.len()) != self.file_bytes() {
-            return Ok(SDV_OK);
-        }
-        self.limits = self.limits();
-        match Decoder::open_with(&self.bytes, &self.limits) {
-            Ok(d) => {
-                self.open = Some(d);
-                self.opened_at = self.bytes.len();
-                Ok(SDV_OK)
-            }
-            Err(e) if self.open.is_none() && is_short(&e) => {
-                let have = self.bytes.len();
+        self.stream.set_limits(self.limits());
+        match self.stream.push(data)? {
+            Status::Ready => Ok(SDV_OK),
+            Status::NeedMore { at_least } => {
                 set_error(&format!(
-                    "sdv_decoder_append: {have} bytes present; the header is at least {} \
+                    "sdv_decoder_append: {} bytes present; the header is at least {at_least} \
                      bytes (exact once the last chunk before DATA has begun)",
-                    header_bound(&self.bytes)
+                    self.stream.len()
                 ));
                 Ok(SDV_NEED_MORE)
-            }
-            Err(e) => {
-                self.bytes.truncate(old);
-                Err(e.into())
             }
         }
     }
 
-    /// The decoder on every byte present, or `None` before the header is whole.
-    fn current(&mut self) -> R<Option<&Decoder>> {
-        if self.open.is_some() && self.opened_at != self.bytes.len() {
-            self.open = Some(Decoder::open_with(&self.bytes, &self.limits)?);
-            self.opened_at = self.bytes.len();
-        }
-        Ok(self.open.as_ref())
+    /// What the header says, or `None` before the header is whole.
+    fn info(&self) -> Option<StreamInfo<'_>> {
+        self.stream.info()
     }
 
     /// Working memory of a decode of this file (any level): the library's estimate, which
     /// its limit is compared against.
-    fn decode_memory(d: &Decoder) -> u64 {
+    fn decode_memory(d: &StreamInfo<'_>) -> u64 {
         d.grid().len() as u64 * DECODE_BYTES_PER_SAMPLE
     }
 
     /// `SDV_ERR_TOO_LARGE` when a decode would exceed the memory limit.
-    fn check_memory(&self, d: &Decoder) -> R<()> {
+    fn check_memory(&self, d: &StreamInfo<'_>) -> R<()> {
         let need = Self::decode_memory(d);
         let limit = self.limits().max_memory;
         if need > limit {
@@ -1414,7 +1332,7 @@ pub unsafe extern "C" fn sdv_decoder_open(
                 format!(
                     "file is {size} bytes, shorter than its header: at least {} bytes are \
                      needed before the payload starts",
-                    header_bound(bytes)
+                    libsdv::stream::header_bound(bytes)
                 ),
             )),
         }
@@ -1452,12 +1370,12 @@ pub unsafe extern "C" fn sdv_decoder_info(
         handle_mut(info, "info")?;
         let len = info_len(dec.minor);
         let mut out = sdv_info {
-            bytes_present: dec.bytes.len(),
+            bytes_present: dec.stream.len(),
             ..sdv_info::default()
         };
         let file_bytes = dec.file_bytes().unwrap_or(0);
-        let Some(d) = dec.current()? else {
-            out.header_bytes = header_bound(&dec.bytes);
+        let Some(d) = dec.info() else {
+            out.header_bytes = dec.stream.header_bound();
             write_prefix(info, &out, len);
             set_error(&format!(
                 "sdv_decoder_info: the header is not complete yet: {} bytes present, at least {} \
@@ -1466,18 +1384,13 @@ pub unsafe extern "C" fn sdv_decoder_info(
             ));
             return Ok(SDV_NEED_MORE);
         };
-        let present = d.payload_present();
         out.grid = grid_of(&d.grid());
         out.levels = d.levels() as u32;
         out.passes = d.passes().len() as u32;
-        out.passes_present = d
-            .passes()
-            .iter()
-            .filter(|p| p.end as usize <= present)
-            .count() as u32;
+        out.passes_present = d.passes_present() as u32;
         out.header_bytes = d.payload_offset();
         out.file_bytes = file_bytes;
-        out.complete = i32::from(!d.truncated());
+        out.complete = i32::from(d.complete());
         out.up_axis = up_code(d.up());
         out.sign = sign_code(d.header().sign_method);
         write_prefix(info, &out, len);
@@ -1499,9 +1412,9 @@ pub unsafe extern "C" fn sdv_decoder_set_memory_limit(
     guard("sdv_decoder_set_memory_limit", || {
         let dec = handle_mut(dec, "dec")?;
         dec.memory_limit = bytes;
-        dec.limits = dec.limits();
-        match dec.open.as_ref() {
-            Some(d) => dec.check_memory(d).map(|()| SDV_OK),
+        dec.stream.set_limits(dec.limits());
+        match dec.info() {
+            Some(d) => dec.check_memory(&d).map(|()| SDV_OK),
             None => Ok(SDV_OK),
         }
     })
@@ -1520,12 +1433,12 @@ pub unsafe extern "C" fn sdv_decoder_memory(
     guard("sdv_decoder_memory", || {
         let dec = handle_mut(dec, "dec")?;
         let out = handle_mut(bytes, "bytes")?;
-        let Some(d) = dec.current()? else {
+        let Some(d) = dec.info() else {
             set_error("sdv_decoder_memory: the header is not complete yet");
             return Ok(SDV_NEED_MORE);
         };
-        check_level(d, level)?;
-        *out = sdv_decoder::decode_memory(d);
+        check_level(&d, level)?;
+        *out = sdv_decoder::decode_memory(&d);
         Ok(SDV_OK)
     })
 }
@@ -1547,7 +1460,7 @@ pub unsafe extern "C" fn sdv_decoder_set_progress(
     })
 }
 
-fn check_level(d: &Decoder, level: u32) -> R<()> {
+fn check_level(d: &StreamInfo<'_>, level: u32) -> R<()> {
     if level as usize > d.levels() {
         return Err(fail(
             SDV_ERR_INVALID,
@@ -1561,7 +1474,7 @@ fn check_level(d: &Decoder, level: u32) -> R<()> {
 }
 
 /// The grid a decode at `level` gives (checked by [`check_level`]).
-fn level_grid(d: &Decoder, level: u32) -> Grid {
+fn level_grid(d: &StreamInfo<'_>, level: u32) -> Grid {
     let full = d.grid();
     let level = level as usize;
     let dims = if level == 0 {
@@ -1597,25 +1510,27 @@ fn decode_one(
 ) -> R<Option<(codec::Decoded, Option<Mesh>, usize)>> {
     let progress = dec.progress;
     let file_bytes = dec.file_bytes().unwrap_or(0);
-    dec.limits = dec.limits();
-    let Some(d) = dec.current()? else {
+    dec.stream.set_limits(dec.limits());
+    let Some(d) = dec.info() else {
         return Ok(None);
     };
-    check_level(d, level)?;
-    // `current` reopened with the limits; the estimate covers any level.
-    let need = sdv_decoder::decode_memory(d);
-    if need > dec.limits.max_memory {
-        let d = dec.open.as_ref().expect("opened above");
-        dec.check_memory(d)?;
-    }
-    let d = dec.open.as_ref().expect("opened above");
+    check_level(&d, level)?;
+    // The estimate covers any level.
+    dec.check_memory(&d)?;
+    let stream = &mut dec.stream;
     let (decoded, mesh) = parallel(|| {
         with_progress(progress, |p| {
             let split = if want_mesh { 0.7 } else { 1.0 };
-            let decoded = d.decode_with_progress(budget, level as usize, p.part(0.0, split))?;
+            let decoded = stream.decode_with(
+                budget,
+                level as usize,
+                Reconstruction::Estimated,
+                p.part(0.0, split),
+            )?;
             let mesh = if want_mesh {
                 let s = p.part(split, 1.0);
-                let iso = d.surface_iso(decoded.volume.grid.h);
+                let info = stream.info().expect("decoded, so the header is in");
+                let iso = info.surface_iso(decoded.volume.grid.h);
                 let m = libsdv::surface::try_extract_mesh_at_with(&decoded.volume, iso, s)?;
                 s.report(Stage::Surface, 1.0)?;
                 Some(m)
@@ -1714,12 +1629,12 @@ pub unsafe extern "C" fn sdv_decoder_level_grid(
     guard("sdv_decoder_level_grid", || {
         let dec = handle_mut(dec, "dec")?;
         let out = handle_mut(grid, "grid")?;
-        let Some(d) = dec.current()? else {
+        let Some(d) = dec.info() else {
             set_error("sdv_decoder_level_grid: the header is not complete yet");
             return Ok(SDV_NEED_MORE);
         };
-        check_level(d, level)?;
-        *out = grid_of(&level_grid(d, level));
+        check_level(&d, level)?;
+        *out = grid_of(&level_grid(&d, level));
         Ok(SDV_OK)
     })
 }
@@ -1742,14 +1657,14 @@ pub unsafe extern "C" fn sdv_decoder_decode_volume_into(
     guard("sdv_decoder_decode_volume_into", || {
         let dec = handle_mut(dec, "dec")?;
         let budget = budget_of(budget, amount)?;
-        let Some(d) = dec.current()? else {
+        let Some(d) = dec.info() else {
             set_error("sdv_decoder_decode_volume_into: the header is not complete yet");
             return Ok(SDV_NEED_MORE);
         };
-        check_level(d, level)?;
-        let n = level_grid(d, level).len();
+        check_level(&d, level)?;
+        let n = level_grid(&d, level).len();
         if capacity < n {
-            let [nx, ny, nz] = level_grid(d, level).dims;
+            let [nx, ny, nz] = level_grid(&d, level).dims;
             return Err(fail(
                 SDV_ERR_INVALID,
                 format!(
@@ -1953,37 +1868,6 @@ mod tests {
         assert_eq!(read.sign, SDV_SIGN_AUTO);
         assert_eq!(read.target_psnr, 0.0);
         assert!(read.progress.is_none());
-    }
-
-    #[test]
-    fn header_bounds_grow_to_the_header_length() {
-        let mesh = Mesh {
-            positions: vec![
-                [0.0, 0.0, 0.0],
-                [1.0, 0.0, 0.0],
-                [0.0, 1.0, 0.0],
-                [0.0, 0.0, 1.0],
-            ],
-            triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
-        };
-        let opts = EncodeOptions {
-            sizing: Sizing::Resolution(16),
-            ..EncodeOptions::default()
-        };
-        let (file, _) = codec::encode_mesh(&mesh, &opts).unwrap();
-        let header = Decoder::open(&file).unwrap().payload_offset();
-        // The meta chunk is the last before DATA: its length and tag fix the header's.
-        let meta = file.windows(4).position(|w| w == b"meta").unwrap() - 4;
-        let mut last = 0;
-        for n in 0..=header {
-            let b = header_bound(&file[..n]);
-            assert!(b >= last && b <= header, "prefix {n}: {b} of {header}");
-            assert!(b > n || n == header, "prefix {n}: {b}");
-            if n >= meta + 8 {
-                assert_eq!(b, header, "prefix {n}");
-            }
-            last = b;
-        }
     }
 
     #[test]
