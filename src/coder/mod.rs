@@ -6,18 +6,27 @@
 //! The payload is a sequence of passes, from the top bit plane down to plane 0, each plane a
 //! sorting pass then a refinement pass. Every pass is a terminated segment, so each
 //! [`Pass::end`] is an exact truncation point; any byte prefix decodes, to the last decision
-//! that the prefix determines.
+//! that the prefix determines; [`Resumable`] decodes a prefix that grows, each decision
+//! once.
+//!
+//! The rooms follow the spec: `tree.rs` the coefficient tree (spec/SDV.md §12), `contexts.rs`
+//! the decoder state and the contexts (§13.3, §13.5–13.6), `prediction.rs` the distance
+//! prediction (§13.6a), `passes.rs` the sorting and refinement passes (§13.4), once for the
+//! encoder and the decoder, `resume.rs` the resumable decoder (§13.11), `range.rs` and `raw.rs`
+//! the two entropy back ends (§13.9, §13.10). `trace.rs` serves the analysis examples.
 
 mod contexts;
-mod harness;
 mod passes;
 mod prediction;
 pub mod range;
 mod raw;
 mod resume;
+mod trace;
 mod tree;
 
 pub use resume::Resumable;
+#[doc(hidden)]
+pub use trace::{trace, Decision, FAMILIES};
 
 use crate::progress::Progress;
 use crate::wavelet::Layout;
@@ -261,7 +270,7 @@ pub fn decode_with(
     progress: Progress<'_>,
 ) -> Result<Decoded> {
     let mut d = Resumable::new(layout, top_plane, weights, scale, entropy)?;
-    d.limit(max_passes.unwrap_or(usize::MAX));
+    d.set_max_passes(max_passes);
     d.advance(payload, ends, progress)?;
     Ok(d.into_decoded())
 }

@@ -1,8 +1,9 @@
-//! Set partitioning in hierarchical trees (paper VI, after Said and Pearlman's SPIHT) over the
-//! subband hierarchy of [`Layout`].
+//! The passes (spec/SDV.md §13.4, paper VI): set partitioning in hierarchical trees after
+//! Said and Pearlman's SPIHT over the coefficient tree of §12 ([`Tree`]), written once for
+//! both sides over [`Decide`].
 //!
 //! Lists hold flat coefficient indices: LIP (insignificant pixels), LIS (sets: type A =
-//! all descendants, type B = all grand-descendants; type B flagged by bit 31), LSP
+//! all descendants, type B = all grand-descendants; type B flagged by [`TYPE_B`]), LSP
 //! (significant pixels). Initially LIP = the low-pass block then the three coarsest subbands
 //! (coarsest first, each x-fastest), LIS = the coefficients of those subbands that have
 //! children, type A. Per plane `n` from the top:
@@ -19,13 +20,10 @@
 //! Weights: coefficient `c` of band `b` is coded as `|c| << w_b`; bits known to be zero
 //! (planes `n < w_b` of an LIP entry, a child, or in refinement) are not coded.
 //!
-//! Reconstruction: a coefficient not yet significant is 0; one whose weighted magnitude is
-//! known down to plane `k` (bits `≥ k`, value `m`) is `±((m >> w) + 2^(k − w − 1))` if
-//! `k > w`, else exactly `±(m >> w)` (clamped to `i32`).
-//!
-//! Contexts: every decision has one, chosen from the state both sides share (significance
-//! planes and signs of face neighbours, parent and children; which neighbouring sets were
-//! found significant); the exact rules are spec/SDV.md §13.5.
+//! Every decision has a context chosen from the state both sides share ([`State`], §13.6,
+//! in `contexts.rs`; the distance prediction of §13.6a in `prediction.rs`). The passes keep
+//! a cursor ([`Spiht`]), so that the decoder can stop at an undetermined decision and resume
+//! there ([`Resumable`](super::Resumable)).
 
 use super::contexts::{bits, State};
 use super::range::{Context, Decoder, Encoder};
@@ -310,7 +308,8 @@ struct Writing<'a, S: Sink> {
 }
 
 impl<S: Sink> Decide for Writing<'_, S> {
-    #[inline]
+    // Always: each call site asks one kind of question, so the match folds away.
+    #[inline(always)]
     fn decide(&mut self, q: Question, plane: u8, mag: &[i32], ctx: &mut Context) -> Option<bool> {
         let bit = match q {
             Question::Significance(i) => {
@@ -342,7 +341,7 @@ impl<S: Sink> Decide for Writing<'_, S> {
 pub(super) struct Reading<'s, S: Source>(pub(super) &'s mut S);
 
 impl<S: Source> Decide for Reading<'_, S> {
-    #[inline]
+    #[inline(always)]
     fn decide(
         &mut self,
         _q: Question,

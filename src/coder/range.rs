@@ -541,6 +541,64 @@ mod tests {
     }
 
     #[test]
+    fn resumed_registers_continue_as_a_decoder_of_the_longer_prefix() {
+        let segs = sample(11, 150);
+        let mut enc = Encoder::new();
+        let mut ctx = [Context::INIT; 4];
+        let mut ends = vec![];
+        for s in &segs {
+            for &(b, c) in s {
+                enc.encode(b, &mut ctx[c]);
+            }
+            enc.flush();
+            ends.push(enc.len());
+        }
+        let data = enc.into_bytes();
+        // The decisions, `None` at each segment end.
+        let all: Vec<Option<(bool, usize)>> = segs
+            .iter()
+            .flat_map(|s| s.iter().map(|&d| Some(d)).chain([None]))
+            .collect();
+        // Events from `from` over `prefix`, resuming `regs`; the count and registers.
+        let run = |prefix: &[u8],
+                   ends: &[usize],
+                   regs: Registers,
+                   ctx: &mut [Context; 4],
+                   from: usize| {
+            let mut dec = Decoder::resume(prefix, ends, regs);
+            let mut k = from;
+            while k < all.len() {
+                match all[k] {
+                    Some((b, c)) => match dec.decode(&mut ctx[c]) {
+                        Some(got) => assert_eq!(got, b),
+                        None => break,
+                    },
+                    None => dec.end_segment(),
+                }
+                k += 1;
+            }
+            (k, dec.registers())
+        };
+        let mut r = Rng(5);
+        // The whole payload, and payloads cut at a budget, listing the segments they hold.
+        for cut in [data.len(), data.len() / 2, data.len() / 5] {
+            let data = &data[..cut];
+            let listed: Vec<usize> = ends.iter().copied().filter(|&e| e <= cut).collect();
+            let (mut regs, mut ctx, mut done, mut have) =
+                (Registers::START, [Context::INIT; 4], 0, 0);
+            while have < data.len() {
+                have = (have + 1 + (r.next() % 5) as usize).min(data.len());
+                let (k, next) = run(&data[..have], &listed, regs, &mut ctx, done);
+                let mut fresh = [Context::INIT; 4];
+                let (k1, once) = run(&data[..have], &listed, Registers::START, &mut fresh, 0);
+                assert_eq!((k, next), (k1, once), "at {have} bytes");
+                assert_eq!(ctx, fresh);
+                (regs, done) = (next, k);
+            }
+        }
+    }
+
+    #[test]
     fn skewed_bits_cost_little() {
         let mut enc = Encoder::new();
         let mut ctx = Context::INIT;

@@ -103,10 +103,17 @@ impl Resumable {
         })
     }
 
-    /// Decode at most `max_passes` passes (as [`decode`](super::decode)'s argument); set it
-    /// before the first [`Resumable::advance`].
-    pub(super) fn limit(&mut self, max_passes: usize) {
-        self.limit = max_passes;
+    /// Decode at most `max_passes` passes (`None`: all), as [`decode`](super::decode)'s
+    /// argument. A change after decoding began restarts from the first decision (the
+    /// passes decoded so far may have left out the prediction of the next plane).
+    pub fn set_max_passes(&mut self, max_passes: Option<usize>) {
+        let limit = max_passes.unwrap_or(usize::MAX);
+        if limit != self.limit {
+            self.limit = limit;
+            if self.called {
+                self.restart();
+            }
+        }
     }
 
     /// Back to the first decision.
@@ -121,6 +128,8 @@ impl Resumable {
         self.regs = Registers::START;
         self.bit = 0;
         self.used = 0;
+        self.have = 0;
+        self.called = false;
     }
 
     /// Decode over `payload` (the bytes of the last call with more appended) whose passes end
@@ -204,8 +213,9 @@ impl Resumable {
         }
     }
 
-    /// Bytes held (the state, the lists, the prediction, the tree's tables), about 13 per
-    /// coefficient plus the lists.
+    /// Bytes held: the state (about 7.5 bytes per coefficient with the distance prediction),
+    /// the lists (4 bytes per entry) and the tree's tables; not the caller's payload. The
+    /// horse at 256 (6.7 M coefficients) holds 59 MB once decoded in full.
     pub fn memory(&self) -> usize {
         self.spiht.memory() + self.tree.memory() + 8 * self.ends.capacity()
     }
