@@ -72,7 +72,7 @@ pub fn levels_of_detail(d: &Decoder, budgets: &[Budget], opts: &LodOptions) -> R
     if budgets.is_empty() {
         return Err(Error::invalid("levels of detail: no budgets"));
     }
-    let unsigned = d.header().sign_method == crate::format::header::SIGN_UNSIGNED;
+    let unsigned = d.header().sign() == crate::format::SignMethod::Unsigned;
     let fine_h = d.grid().h * (1u64 << opts.level.min(63)) as f64;
     let iso = (opts.iso_cells.unwrap_or(if unsigned { 0.5 } else { 0.0 }) * fine_h) as f32;
     let metric = CompareOptions {

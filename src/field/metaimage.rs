@@ -35,13 +35,13 @@ pub fn read(path: &Path) -> Result<ScalarField> {
         pos = (end + 1).min(bytes.len());
         line_no += 1;
         let line = std::str::from_utf8(raw)
-            .map_err(|_| bad(&file, "header", format!("line {line_no} is not text")))?
+            .map_err(|_| super::bad_line(&file, line_no, "header line is not text"))?
             .trim();
         if line.is_empty() {
             continue;
         }
         let Some((key, value)) = line.split_once('=') else {
-            return Err(bad(&file, "header", format!("line {line_no} has no '='")));
+            return Err(super::bad_line(&file, line_no, "header line has no '='"));
         };
         let key = key.trim();
         let value = value.trim();

@@ -405,6 +405,11 @@ pub(crate) fn bad(file: &str, field: &str, msg: impl std::fmt::Display) -> Error
     Error::file(file, None, format!("{field}: {msg}"))
 }
 
+/// Error `"{file}: line {line}: {what}"` for a malformed header line.
+pub(crate) fn bad_line(file: &str, line: usize, what: impl std::fmt::Display) -> Error {
+    Error::file(file, Some(line), what.to_string())
+}
+
 /// Reads the whole file.
 pub(crate) fn read_all(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| Error::io(path, e))

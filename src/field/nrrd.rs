@@ -34,13 +34,8 @@ pub fn read(path: &Path) -> Result<ScalarField> {
             data_start = Some(pos);
             break;
         }
-        let text = std::str::from_utf8(line).map_err(|_| {
-            bad(
-                &file,
-                "header",
-                format!("line {} is not text", lines.len() + 1),
-            )
-        })?;
+        let text = std::str::from_utf8(line)
+            .map_err(|_| super::bad_line(&file, lines.len() + 1, "header line is not text"))?;
         lines.push(text.to_string());
         if lines.len() > 10_000 {
             return Err(bad(

@@ -32,9 +32,9 @@ pub fn read(path: &Path) -> Result<ScalarField> {
     };
     let (_, magic) = next_line(&mut pos).unwrap_or_default();
     if !magic.starts_with("# vtk DataFile") {
-        return Err(bad(
+        return Err(super::bad_line(
             &file,
-            "line 1",
+            1,
             "not a legacy VTK file ('# vtk DataFile Version')",
         ));
     }
@@ -95,7 +95,7 @@ pub fn read(path: &Path) -> Result<ScalarField> {
             "SCALARS" => {
                 let toks: Vec<&str> = rest.split_whitespace().collect();
                 if toks.len() < 2 {
-                    return Err(bad(&file, "SCALARS", format!("line {no}: no type")));
+                    return Err(super::bad_line(&file, no, "SCALARS: no type"));
                 }
                 if toks.len() > 2 && toks[2] != "1" {
                     return Err(Error::NotSupported(format!(

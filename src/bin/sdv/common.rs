@@ -5,7 +5,7 @@ pub(crate) use indicatif::{ProgressBar, ProgressStyle};
 pub(crate) use libsdv::codec::{self, Budget, Decoder, EncodeOptions, Weighting};
 pub(crate) use libsdv::coder::Entropy;
 pub(crate) use libsdv::distance::{mesh_distance_with, DistanceStats, SignOptions, Signing};
-pub(crate) use libsdv::format::UpAxis;
+pub(crate) use libsdv::format::{SignMethod, UpAxis};
 pub(crate) use libsdv::metric::{compare, CompareOptions};
 pub(crate) use libsdv::threshold::ThresholdMode;
 pub(crate) use libsdv::volume::Sizing;
@@ -393,7 +393,7 @@ pub(crate) fn print_sdv_info(d: &Decoder, json: bool) {
             "entropy": h.entropy,
             "top_plane": h.top_plane,
             "sign_method": h.sign_method,
-            "sign": sign_name(h.sign_method),
+            "sign": sign_name(h.sign()),
             "threshold_mode": h.threshold_mode,
             "payload_offset": d.payload_offset(),
             "payload_present": d.payload_present(),
@@ -432,14 +432,15 @@ pub(crate) fn print_sdv_info(d: &Decoder, json: bool) {
         Some(u) => println!("up axis       {u}"),
         None => println!("up axis       not recorded (shown +Y up)"),
     }
-    println!("sign          {}", sign_name(h.sign_method));
+    println!("sign          {}", sign_name(h.sign()));
     println!("wavelet       {} steps, levels 0..={}", h.steps, d.levels());
     println!(
         "coder         {}, top plane {}",
-        if h.entropy == 0 {
-            "arithmetic"
-        } else {
-            "raw + deflate"
+        // An opened file's coder is known (Decoder::open refuses others, spec §5).
+        match Entropy::from_u8(h.entropy) {
+            Ok(Entropy::Arithmetic) => "arithmetic".to_string(),
+            Ok(Entropy::RawDeflate) => "raw + deflate".to_string(),
+            Err(_) => format!("unknown ({})", h.entropy),
         },
         h.top_plane
     );
@@ -478,16 +479,15 @@ pub(crate) fn print_sdv_info(d: &Decoder, json: bool) {
     }
 }
 
-/// The name of a header `sign_method` byte.
-pub(crate) fn sign_name(byte: u8) -> String {
-    use libsdv::format::header;
-    match byte {
-        header::SIGN_PAPER => "paper".into(),
-        header::SIGN_PSEUDONORMAL => "pseudonormal".into(),
-        header::SIGN_WINDING => "winding".into(),
-        3 => "unsigned (distances >= 0; decode with --iso)".into(),
-        header::SIGN_SCALAR => "scalar field".into(),
-        b => format!("unknown ({b})"),
+/// The name of a header `sign_method` (spec §5).
+pub(crate) fn sign_name(method: SignMethod) -> String {
+    match method {
+        SignMethod::Paper => "paper".into(),
+        SignMethod::Pseudonormal => "pseudonormal".into(),
+        SignMethod::Winding => "winding".into(),
+        SignMethod::Unsigned => "unsigned (distances >= 0; decode with --iso)".into(),
+        SignMethod::Scalar => "scalar field".into(),
+        SignMethod::Other(b) => format!("unknown ({b})"),
     }
 }
 
