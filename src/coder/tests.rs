@@ -676,3 +676,60 @@ fn resumable_decoder_matches_on_a_real_field_and_a_cut_payload() {
     assert!(cut.passes.len() < e.passes.len());
     check_resumable(&cut, &l, &[], 64, Entropy::Arithmetic, &mut rng);
 }
+
+#[test]
+fn a_cancelled_advance_resumes_where_it_stopped() {
+    use crate::progress::{Progress, Reporter};
+    let (l, c) = torus_field([40, 36, 20], 9);
+    let o = CoderOptions {
+        scale: 64,
+        ..CoderOptions::default()
+    };
+    let e = encode(&c, &l, &o).unwrap();
+    let ends = e.ends();
+    let all = decode(
+        &e.payload,
+        &ends,
+        &l,
+        e.top_plane,
+        &[],
+        64,
+        Entropy::Arithmetic,
+        None,
+    )
+    .unwrap();
+    for stop in [1, 2, 5, 11, 17] {
+        let mut r = Resumable::new(&l, e.top_plane, &[], 64, Entropy::Arithmetic).unwrap();
+        let half = &e.payload[..e.payload.len() / 2];
+        let mut calls = 0;
+        let rep = Reporter::new(|_, _| {
+            calls += 1;
+            calls < stop
+        });
+        match r.advance(half, &ends, rep.progress()) {
+            Err(crate::Error::Cancelled) => {}
+            other => panic!("stop after {stop} reports: {other:?}"),
+        }
+        r.advance(half, &ends, Progress::NONE).unwrap();
+        let want = decode(
+            half,
+            &ends,
+            &l,
+            e.top_plane,
+            &[],
+            64,
+            Entropy::Arithmetic,
+            None,
+        )
+        .unwrap();
+        assert_eq!(r.decoded(), want, "stop after {stop} reports");
+        r.advance(&e.payload, &ends, Progress::NONE).unwrap();
+        assert_eq!(r.decoded(), all);
+    }
+}
+
+#[test]
+fn resumable_is_send_and_sync() {
+    fn check<T: Send + Sync>() {}
+    check::<Resumable>();
+}
