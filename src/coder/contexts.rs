@@ -19,9 +19,9 @@ pub const CONTEXTS: usize = REFINE + 3 * 3 * 3 * 3;
 /// Per-coefficient coding state shared by encoder and decoder.
 pub(super) struct State {
     /// Weighted magnitudes, each `u32` held as the `i32` of the same bits (so that the
-    /// decoder reconstructs in place, [`Dec::reconstruct`]): the encoder's exact ones, the
-    /// decoder's known bits. The top bit of a significant coefficient's is the plane at which
-    /// it became significant, in both.
+    /// decoder reconstructs in place, `resume::reconstruct_in_place`): the encoder's exact
+    /// ones, the decoder's known bits. The top bit of a significant coefficient's is the
+    /// plane at which it became significant, in both.
     pub(super) mag: Vec<i32>,
     /// 0 = not significant, else bit 7 = negative and bits 0..6 = (lowest known plane) + 1.
     pub(super) known: Vec<u8>,
@@ -36,7 +36,7 @@ pub(super) struct State {
     /// significant: bits 0..3 their count, 3..6 how many of them at plane `tag − 1`, 6..12
     /// `tag`, 12..16 the sum of their signs (+1 positive, −1 negative) in two's complement.
     pub(super) around: Vec<u16>,
-    /// The distance prediction of the current plane ([`State::predict`]).
+    /// The distance prediction of the current plane ([`State::predict_beside`]).
     pub(super) pred: Prediction,
     pub(super) ctx: Vec<Context>,
     pub(super) w: Vec<u8>,
