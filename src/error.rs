@@ -182,3 +182,58 @@ impl From<FormatError> for Error {
 
 /// `Result` with the library's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn classes_and_kinds() {
+        let e = Error::invalid("quantisation step 0 must be positive");
+        assert_eq!(e.class(), Class::Invalid);
+        assert_eq!(
+            e.kind(),
+            Some(&Invalid::Argument(
+                "quantisation step 0 must be positive".into()
+            ))
+        );
+        assert!(e.format_error().is_none());
+        let t = Error::Truncated {
+            have: 3,
+            need: 100,
+            inside: "the signature".into(),
+        };
+        assert_eq!(t.class(), Class::Invalid);
+        assert!(t.kind().is_none());
+        assert_eq!(Error::TooLarge("x".into()).class(), Class::TooLarge);
+        assert_eq!(Error::NotSupported("x".into()).class(), Class::NotSupported);
+        assert_eq!(Error::Cancelled.class(), Class::Cancelled);
+        let io = Error::io("a.ply", std::io::Error::other("gone"));
+        assert_eq!(io.class(), Class::Io);
+    }
+
+    #[test]
+    fn a_file_error_names_file_and_line() {
+        let e = Error::file("a.obj", Some(7), "face index 9 is out of range");
+        assert_eq!(e.to_string(), "a.obj: line 7: face index 9 is out of range");
+        assert_eq!(
+            Error::file("a.stl", None, "declares 2 triangles").to_string(),
+            "a.stl: declares 2 triangles"
+        );
+        // An error in words becomes one of the file; one that names its file stays as it is.
+        let e = Error::invalid("mesh has no triangles").in_file("m.ply");
+        assert_eq!(
+            e.kind(),
+            Some(&Invalid::File {
+                file: "m.ply".into(),
+                line: None,
+                what: "mesh has no triangles".into()
+            })
+        );
+        assert_eq!(e.to_string(), "m.ply: mesh has no triangles");
+        let e = Error::file("a.obj", Some(7), "bad").in_file("b.obj");
+        assert_eq!(e.to_string(), "a.obj: line 7: bad");
+        let e = Error::TooLarge("grid 9x9x9".into()).in_file("v.nrrd");
+        assert_eq!(e.to_string(), "too large: v.nrrd: grid 9x9x9");
+    }
+}

@@ -401,8 +401,12 @@ impl Header {
         let minor = h.version_minor;
         if newer_minor(minor) {
             // Spec §10: a newer minor's reserved bytes are ignored; its `up` byte is read
-            // when it is a value 1.1 defines, and taken as not recorded otherwise (§5).
-            let up = UpAxis::from_u8(b[UP_OFFSET]).unwrap_or(None);
+            // when it is a value 1.1 defines, and a value above 6 (which a later minor may
+            // define) reads as 0, not recorded (§5) — the spec's rule, not a fallback.
+            let up = match b[UP_OFFSET] {
+                v @ 0..=6 => UpAxis::from_u8(v)?,
+                _ => None,
+            };
             return Ok(Header { up, ..h });
         }
         let reserved = if minor >= VERSION_MINOR_UP {
