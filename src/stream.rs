@@ -45,7 +45,6 @@ pub enum Status {
 }
 
 /// A `.sdv` file decoded as its bytes arrive; see the [module](self) documentation.
-#[derive(Debug)]
 pub struct StreamDecoder {
     /// Every byte pushed, in order: the only copy.
     bytes: Vec<u8>,
@@ -54,6 +53,21 @@ pub struct StreamDecoder {
     head: Option<Decoder>,
     /// True once the whole file is present and its payload checksum verified.
     whole: bool,
+    /// The coder's state after the last decode of everything present, resumed by the next
+    /// ([`coder::Resumable`]): each decision is decoded once however often the caller decodes.
+    coder: Option<coder::Resumable>,
+}
+
+impl std::fmt::Debug for StreamDecoder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StreamDecoder")
+            .field("bytes", &self.bytes.len())
+            .field("limits", &self.limits)
+            .field("header", &self.head.as_ref().map(|d| d.header()))
+            .field("complete", &self.whole)
+            .field("memory", &self.memory())
+            .finish()
+    }
 }
 
 impl Default for StreamDecoder {
@@ -76,6 +90,7 @@ impl StreamDecoder {
             limits,
             head: None,
             whole: false,
+            coder: None,
         }
     }
 
@@ -192,7 +207,7 @@ impl StreamDecoder {
     /// Bytes this decoder holds: the file so far (its buffer's capacity) and any decoder
     /// state kept between decodes.
     pub fn memory(&self) -> usize {
-        self.bytes.capacity()
+        self.bytes.capacity() + self.coder.as_ref().map_or(0, |c| c.memory())
     }
 
     /// The header, once it is in.
@@ -259,12 +274,31 @@ impl StreamDecoder {
         self.coefficients(budget, Progress::NONE)
     }
 
+    /// The coefficients of `budget`: a budget that takes everything present resumes the coder
+    /// where the last such decode stopped; a smaller one (fewer bytes or passes) decodes its
+    /// prefix from the start, as [`Decoder`] does, and leaves the resumed state alone.
     fn coefficients(&mut self, budget: Budget, progress: Progress<'_>) -> Result<coder::Decoded> {
         let head = self.head.as_ref().expect("header checked by the caller");
         let off = head.payload_offset();
         let payload = &self.bytes[off..off + self.payload_present(head)];
         let (prefix, max_passes) = head.budget_prefix(budget, payload.len())?;
-        head.coefficients_of(&payload[..prefix], max_passes, progress)
+        let all = coder::pass_count(head.header().top_plane);
+        if prefix < payload.len() || max_passes.is_some_and(|k| k < all) {
+            return head.coefficients_of(&payload[..prefix], max_passes, progress);
+        }
+        let (weights, ends, scale, entropy) = head.coder_params()?;
+        let c = match &mut self.coder {
+            Some(c) => c,
+            None => self.coder.insert(coder::Resumable::new(
+                head.layout(),
+                head.header().top_plane,
+                &weights,
+                scale,
+                entropy,
+            )?),
+        };
+        c.advance(payload, &ends, progress)?;
+        Ok(c.decoded())
     }
 }
 
