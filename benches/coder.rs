@@ -4,10 +4,12 @@
 //! payload, decoding all of it, and decoding its first quarter.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use libsdv::codec::{transform, Weighting};
-use libsdv::coder::{decode, encode, scale, CoderOptions, Entropy};
-use libsdv::threshold::ThresholdMode;
-use libsdv::wavelet::Layout;
+use libsdv::internals::codec::transform;
+use libsdv::internals::coder::{decode, encode, scale, CoderOptions};
+use libsdv::internals::wavelet::Layout;
+use libsdv::Entropy;
+use libsdv::ThresholdMode;
+use libsdv::Weighting;
 use libsdv::{Grid, Volume};
 use std::time::Duration;
 

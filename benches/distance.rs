@@ -1,9 +1,9 @@
 //! Distance-transform speed (paper IV) on a built-in bunny at several resolutions.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use libsdv::distance::{mesh_distance, DistanceOptions};
-use libsdv::volume::Sizing;
 use libsdv::Grid;
+use libsdv::Sizing;
+use libsdv::{mesh_distance, DistanceOptions};
 
 fn bench(c: &mut Criterion) {
     let bytes = include_bytes!("../tests/data/bunny_npm.ply");

@@ -2,7 +2,7 @@
 //! and 512^3, every default step.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use libsdv::wavelet::{forward, inverse, Layout};
+use libsdv::internals::wavelet::{forward, inverse, Layout};
 use std::time::{Duration, Instant};
 
 /// Quantised signed distance to a sphere of radius 0.3 n centred in a cube of `n` samples.

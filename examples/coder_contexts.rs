@@ -4,8 +4,9 @@
 //! `cargo run --release --example coder_contexts -- FILE.sdv... [--min DECISIONS]` (contexts
 //! with fewer decisions, default 5000, are summed but not listed).
 
-use libsdv::codec::{Budget, Decoder};
-use libsdv::coder::{self, CoderOptions, Entropy};
+use libsdv::internals::coder::{self, CoderOptions};
+use libsdv::Entropy;
+use libsdv::{Budget, Decoder};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);

@@ -5,8 +5,9 @@
 //! `cargo run --release --example coder_report -- FILE.sdv... [--brief]` (`--brief`: the last
 //! six passes only).
 
-use libsdv::codec::{Budget, Decoder};
-use libsdv::coder::{self, CoderOptions, Entropy, PassKind};
+use libsdv::internals::coder::{self, CoderOptions, PassKind};
+use libsdv::Entropy;
+use libsdv::{Budget, Decoder};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

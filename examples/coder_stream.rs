@@ -5,9 +5,10 @@
 //! `cargo run --release --example coder_stream -- FILE.sdv [PIECE_BYTES] [REDRAWS]`
 //! (defaults 1024 and 10).
 
-use libsdv::codec::Decoder;
-use libsdv::coder::{self, Entropy, Resumable};
-use libsdv::progress::Progress;
+use libsdv::internals::coder::{self, Resumable};
+use libsdv::Decoder;
+use libsdv::Entropy;
+use libsdv::Progress;
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -3,13 +3,13 @@
 //! every run; `tests/conformance.rs` regenerates into a temporary directory and compares.
 #![allow(dead_code)]
 
-use libsdv::codec::{encode_mesh, encode_volume, Budget, Decoder, EncodeOptions, Weighting};
-use libsdv::coder::Entropy;
-use libsdv::distance::Signing;
-use libsdv::format::UpAxis;
-use libsdv::threshold::ThresholdMode;
-use libsdv::volume::Sizing;
-use libsdv::wavelet::{lifting, Layout};
+use libsdv::internals::wavelet::{lifting, Layout};
+use libsdv::Entropy;
+use libsdv::Signing;
+use libsdv::Sizing;
+use libsdv::ThresholdMode;
+use libsdv::UpAxis;
+use libsdv::{encode_mesh, encode_volume, Budget, Decoder, EncodeOptions, Weighting};
 use libsdv::{Grid, Mesh, Volume};
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};

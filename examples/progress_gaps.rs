@@ -7,11 +7,11 @@
 //! `cargo run --release --example progress_gaps -- MESH [--resolution N] [--sign RULE]
 //! [--cancels K]`; prints one line per measurement.
 
-use libsdv::codec::{encode_mesh_with, Budget, Decoder, EncodeOptions};
-use libsdv::distance::Signing;
-use libsdv::progress::{Progress, Reporter, Stage};
-use libsdv::volume::Sizing;
 use libsdv::Error;
+use libsdv::Signing;
+use libsdv::Sizing;
+use libsdv::{encode_mesh_with, Budget, Decoder, EncodeOptions};
+use libsdv::{Progress, Reporter, Stage};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};

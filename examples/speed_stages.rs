@@ -13,9 +13,9 @@
 //! `cargo run --release --example speed_stages -- [--n 512] [--runs 5] [--raw PATH]
 //! [--sdv FILE --bytes N]`; prints one JSON object.
 
-use libsdv::codec::{Budget, Decoder, Reconstruction};
+use libsdv::internals::wavelet::{lifting, quantize, Layout};
 use libsdv::surface::{compensate::compensate, try_extract_mesh_placed, Placement};
-use libsdv::wavelet::{lifting, quantize, Layout};
+use libsdv::{Budget, Decoder, Reconstruction};
 use libsdv::{Grid, Volume};
 use rayon::prelude::*;
 use std::io::Write;

@@ -335,6 +335,28 @@ pub fn transform(
     transform_with(vol, layout, q, mode, Progress::NONE).expect("no progress, no cancel")
 }
 
+/// What the coefficients of [`transform`] over `steps` lifting steps at `opts.quant`,
+/// thresholded by `mode`, reconstruct to exactly (every bit plane): the paper's verification
+/// step (V.B) compares the surface of this volume for `opts.threshold` with the one for
+/// [`ThresholdMode::None`].
+///
+/// Errors: a grid with fewer than 2 samples along an axis, or more `steps` than it allows.
+pub fn lossless_volume(
+    vol: &Volume<f32>,
+    opts: &EncodeOptions,
+    steps: usize,
+    mode: ThresholdMode,
+) -> Result<Volume<f32>> {
+    let layout = Layout::new(vol.grid.dims, steps)?;
+    let q = opts.quant * vol.grid.h;
+    let (mut coeffs, _) = transform(vol, &layout, q, mode);
+    lifting::inverse(&mut coeffs, &layout);
+    Ok(Volume {
+        grid: vol.grid,
+        data: quantize::dequantize(&coeffs, q),
+    })
+}
+
 /// [`transform`] reporting to `progress` after each lifting step, which can cancel it.
 fn transform_with(
     vol: &Volume<f32>,

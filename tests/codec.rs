@@ -1,18 +1,18 @@
 //! The progressive codec end to end (paper V and VI): exact full decode, every prefix
 //! decodes, quality grows with the bytes, determinism, size limits, bad files.
 
-use libsdv::codec::{
-    encode_mesh, encode_mesh_with, transform, Budget, Decoder, EncodeOptions, Reconstruction,
-    Weighting,
-};
-use libsdv::coder::Entropy;
-use libsdv::distance::{mesh_distance, DistanceOptions, Signing};
+use libsdv::internals::codec::transform;
 use libsdv::metric::{compare, CompareOptions};
-use libsdv::progress::{Progress, Reporter, Stage};
 use libsdv::surface::{extract_mesh, try_extract_mesh_placed, Placement};
-use libsdv::volume::Sizing;
+use libsdv::Entropy;
 use libsdv::Error;
+use libsdv::Sizing;
+use libsdv::{
+    encode_mesh, encode_mesh_with, Budget, Decoder, EncodeOptions, Reconstruction, Weighting,
+};
+use libsdv::{mesh_distance, DistanceOptions, Signing};
 use libsdv::{Grid, Mesh};
+use libsdv::{Progress, Reporter, Stage};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 fn data(name: &str) -> Mesh {
@@ -266,7 +266,7 @@ fn psnr_target_gives_the_shortest_file_that_reaches_it() {
     let mesh = data("bunny_npm.ply");
     let o = options(64);
     let (full, _) = encode_mesh(&mesh, &o).unwrap();
-    let (bytes, _, reached) = libsdv::codec::encode_mesh_to_psnr(&mesh, &o, 58.0, 50_000).unwrap();
+    let (bytes, _, reached) = libsdv::encode_mesh_to_psnr(&mesh, &o, 58.0, 50_000).unwrap();
     assert!(reached >= 58.0, "{reached}");
     assert!(
         bytes.len() < full.len() / 2,
@@ -300,7 +300,7 @@ fn decoder_limits_refuse_huge_grids_before_allocating() {
     let mesh = data("eight_cgal.off");
     let (ok, _) = encode_mesh(&mesh, &options(32)).unwrap();
     assert!(Decoder::open(&ok).is_ok());
-    let tight = libsdv::codec::Limits {
+    let tight = libsdv::Limits {
         max_samples: 1000,
         max_memory: u64::MAX,
     };

@@ -5,9 +5,9 @@
 #[path = "../examples/make_conformance.rs"]
 mod gen;
 
-use libsdv::codec::{encode_mesh, Budget, Decoder, EncodeOptions};
-use libsdv::volume::Sizing;
 use libsdv::Error;
+use libsdv::Sizing;
+use libsdv::{encode_mesh, Budget, Decoder, EncodeOptions};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -78,7 +78,7 @@ fn rust_decoder_matches_the_manifest() {
         );
         assert_eq!(
             v["up"].as_u64().unwrap(),
-            libsdv::format::UpAxis::to_u8(d.up()) as u64,
+            libsdv::UpAxis::to_u8(d.up()) as u64,
             "{name}: up axis"
         );
         let want: Vec<&str> = v["pass_hashes"]
@@ -226,7 +226,7 @@ fn reference_decoder_agrees_on_a_fresh_mesh_file() {
     let mesh = libsdv::mesh::read(&root().join("tests/data/eight_cgal.off")).unwrap();
     let opts = EncodeOptions {
         sizing: Sizing::Resolution(22),
-        up: Some(libsdv::format::UpAxis::NegY),
+        up: Some(libsdv::UpAxis::NegY),
         ..EncodeOptions::default()
     };
     let (bytes, _) = encode_mesh(&mesh, &opts).unwrap();

@@ -2,8 +2,9 @@
 
 mod common;
 
-use libsdv::distance::{exact, mesh_distance, DistanceOptions, SignMethod};
-use libsdv::volume::Sizing;
+use libsdv::internals::distance::exact;
+use libsdv::Sizing;
+use libsdv::{mesh_distance, DistanceOptions, SampleSign};
 use libsdv::{Grid, Mesh};
 
 struct Errors {
@@ -13,7 +14,7 @@ struct Errors {
     samples: usize,
 }
 
-fn errors(mesh: &Mesh, resolution: usize, sign: SignMethod) -> Errors {
+fn errors(mesh: &Mesh, resolution: usize, sign: SampleSign) -> Errors {
     let (lo, hi) = mesh.bounds().unwrap();
     let grid = Grid::around(lo, hi, Sizing::Resolution(resolution)).unwrap();
     let (got, _) = mesh_distance(mesh, &grid, &DistanceOptions { sign }).unwrap();
@@ -41,7 +42,7 @@ fn errors(mesh: &Mesh, resolution: usize, sign: SignMethod) -> Errors {
 #[test]
 fn sphere_distances_match_brute_force() {
     let mesh = common::icosphere([0.1, -0.2, 0.05], 1.0, 3);
-    for sign in [SignMethod::Pseudonormal, SignMethod::Paper] {
+    for sign in [SampleSign::Pseudonormal, SampleSign::Paper] {
         let e = errors(&mesh, 24, sign);
         assert!(
             e.mean_abs_cells < 0.05,
@@ -49,7 +50,7 @@ fn sphere_distances_match_brute_force() {
             e.mean_abs_cells
         );
         assert!(e.max_abs_cells < 1.0, "{sign:?}: max {}", e.max_abs_cells);
-        if sign == SignMethod::Pseudonormal {
+        if sign == SampleSign::Pseudonormal {
             assert_eq!(e.wrong_signs, 0, "of {}", e.samples);
         } else {
             // The paper copies signs along with closest points, so a sample that took a closest
@@ -67,7 +68,7 @@ fn sphere_distances_match_brute_force() {
 #[test]
 fn torus_distances_match_brute_force() {
     let mesh = common::torus(1.0, 0.35, 48, 24);
-    let e = errors(&mesh, 28, SignMethod::Pseudonormal);
+    let e = errors(&mesh, 28, SampleSign::Pseudonormal);
     assert!(e.mean_abs_cells < 0.05, "mean {}", e.mean_abs_cells);
     assert_eq!(e.wrong_signs, 0);
 }
@@ -100,14 +101,14 @@ fn real_closed_meshes_match_brute_force() {
         ("spot_triangulated.obj", 20),
     ] {
         let mesh = data(name);
-        let e = errors(&mesh, res, SignMethod::Pseudonormal);
+        let e = errors(&mesh, res, SampleSign::Pseudonormal);
         eprintln!(
             "{name}: mean {:.4} cells, max {:.3} cells, {} wrong signs of {}",
             e.mean_abs_cells, e.max_abs_cells, e.wrong_signs, e.samples
         );
         assert!(e.mean_abs_cells < 0.05, "{name}: mean {}", e.mean_abs_cells);
         assert_eq!(e.wrong_signs, 0, "{name}");
-        let p = errors(&mesh, res, SignMethod::Paper);
+        let p = errors(&mesh, res, SampleSign::Paper);
         eprintln!(
             "{name} (paper signs): {} wrong of {}",
             p.wrong_signs, p.samples
@@ -123,7 +124,7 @@ fn real_closed_meshes_match_brute_force() {
 #[test]
 fn overlapping_components_are_rarely_wrong() {
     let mesh = data("footbones.ply");
-    let e = errors(&mesh, 30, SignMethod::Pseudonormal);
+    let e = errors(&mesh, 30, SampleSign::Pseudonormal);
     eprintln!(
         "footbones: mean {:.4} cells, {} wrong of {}",
         e.mean_abs_cells, e.wrong_signs, e.samples

@@ -1,10 +1,11 @@
 //! Exporters end to end: glTF round trip and the Khronos validator, EXR slices read back by the
 //! `exr` crate, PNG slices, renders and contact sheets checked by their statistics.
 
-use libsdv::codec::{self, Budget, Decoder, EncodeOptions};
 use libsdv::export::{exr, gltf, slice};
-use libsdv::volume::Sizing;
+use libsdv::internals::codec::{self};
+use libsdv::Sizing;
 use libsdv::{mesh, surface, Mesh};
+use libsdv::{Budget, Decoder, EncodeOptions};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;

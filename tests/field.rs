@@ -1,11 +1,11 @@
 //! Volume readers on the real volumes in tests/data/volumes (see tests/data/README.md), small
 //! made-up files for the other formats and for malformed headers, and the isosurface codec.
 
-use libsdv::codec::{encode_volume, Budget, Decoder, EncodeOptions};
-use libsdv::distance::{field_distance, IsoOptions, ZeroSetRule};
 use libsdv::field::{self, raw::RawLayout, ScalarField, ScalarType};
 use libsdv::surface::{extract_mesh, topology};
-use libsdv::volume::Sizing;
+use libsdv::Sizing;
+use libsdv::{encode_volume, Budget, Decoder, EncodeOptions};
+use libsdv::{field_distance, IsoOptions, ZeroSetRule};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -371,7 +371,7 @@ fn round_trip_components(f: &ScalarField, iso: f64) -> (usize, usize, [f64; 2]) 
         assert!(stats.zero_set > 0);
         let opts = EncodeOptions::default();
         // Every quantised sample is on its side of the iso value.
-        let q = libsdv::wavelet::quantize::quantize(&vol.data, opts.quant * grid.h);
+        let q = libsdv::internals::wavelet::quantize::quantize(&vol.data, opts.quant * grid.h);
         for (c, &v) in q.iter().zip(&f.data) {
             assert_eq!(*c > 0, v as f64 >= iso, "{rule:?}");
         }

@@ -3,7 +3,7 @@
 //! return `Ok` or `Err`, never panic; a truncation of a valid file must never be an error
 //! once it reaches the payload.
 
-use libsdv::codec::{Budget, Decoder};
+use libsdv::{Budget, Decoder};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 

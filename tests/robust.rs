@@ -3,12 +3,13 @@
 
 mod common;
 
-use libsdv::distance::{
-    exact, mesh_distance, mesh_distance_with, DistanceOptions, SignMethod, SignOptions, Signing,
-};
+use libsdv::internals::distance::exact;
 use libsdv::mesh::repair::repair;
 use libsdv::surface::{extract_mesh, topology};
-use libsdv::volume::Sizing;
+use libsdv::Sizing;
+use libsdv::{
+    mesh_distance, mesh_distance_with, DistanceOptions, SampleSign, SignOptions, Signing,
+};
 use libsdv::{Grid, Mesh};
 
 fn data(name: &str) -> Mesh {
@@ -109,7 +110,7 @@ fn volume(mesh: &Mesh, resolution: usize, opts: &SignOptions) -> libsdv::Volume<
 
 /// Components of the surface after encoding and decoding the whole file.
 fn decoded_components(vol: &libsdv::Volume<f32>) -> usize {
-    use libsdv::codec::{encode_volume, Budget, Decoder, EncodeOptions};
+    use libsdv::{encode_volume, Budget, Decoder, EncodeOptions};
     let (bytes, _) = encode_volume(vol, &EncodeOptions::default()).unwrap();
     let d = Decoder::open(&bytes)
         .unwrap()
@@ -208,7 +209,7 @@ fn pseudonormal_and_paper_are_unchanged() {
     let mesh = data("bunny_npm.ply");
     let (lo, hi) = mesh.bounds().unwrap();
     let grid = Grid::around(lo, hi, Sizing::Resolution(24)).unwrap();
-    for m in [SignMethod::Pseudonormal, SignMethod::Paper] {
+    for m in [SampleSign::Pseudonormal, SampleSign::Paper] {
         let (a, _) = mesh_distance(&mesh, &grid, &DistanceOptions { sign: m }).unwrap();
         let (b, s) = mesh_distance_with(
             &mesh,

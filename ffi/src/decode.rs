@@ -136,7 +136,7 @@ pub unsafe extern "C" fn sdv_decoder_open(
                 format!(
                     "file is {size} bytes, shorter than its header: at least {} bytes are \
                      needed before the payload starts",
-                    libsdv::stream::header_bound(bytes)
+                    dec.stream.header_bound()
                 ),
             )),
         }
@@ -196,7 +196,7 @@ pub unsafe extern "C" fn sdv_decoder_info(
         out.file_bytes = file_bytes;
         out.complete = i32::from(d.complete());
         out.up_axis = up_code(d.up());
-        out.sign = sign_code(d.header().sign_method);
+        out.sign = sign_code(d.header().sign());
         write_prefix(info, &out, len);
         Ok(SDV_OK)
     })
@@ -311,7 +311,7 @@ pub(crate) fn decode_one(
     budget: Budget,
     level: u32,
     want_mesh: bool,
-) -> R<Option<(codec::Decoded, Option<Mesh>, usize)>> {
+) -> R<Option<(libsdv::Decoded, Option<Mesh>, usize)>> {
     let progress = dec.progress;
     let file_bytes = dec.file_bytes().unwrap_or(0);
     dec.stream.set_limits(dec.limits());
@@ -353,7 +353,7 @@ pub(crate) fn decode_one(
     Ok(Some((decoded, mesh, used)))
 }
 
-pub(crate) fn stats_of(decoded: &codec::Decoded, used: usize) -> sdv_decode_stats {
+pub(crate) fn stats_of(decoded: &libsdv::Decoded, used: usize) -> sdv_decode_stats {
     sdv_decode_stats {
         bytes_used: used,
         passes_complete: decoded.passes_complete as u32,

@@ -176,9 +176,9 @@ pub unsafe extern "C" fn sdv_encode(
             .extend(t.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
         let bytes = parallel(|| {
             with_progress(enc.progress, |p| match enc.target {
-                None => codec::encode_mesh_with(&mesh, &enc.opts, p).map(|(b, _)| b),
+                None => libsdv::encode_mesh_with(&mesh, &enc.opts, p).map(|(b, _)| b),
                 Some(db) => {
-                    codec::encode_mesh_to_psnr_with(&mesh, &enc.opts, db, TARGET_SAMPLES, p)
+                    libsdv::encode_mesh_to_psnr_with(&mesh, &enc.opts, db, TARGET_SAMPLES, p)
                         .map(|(b, _, _)| b)
                 }
             })
@@ -252,7 +252,7 @@ pub unsafe extern "C" fn sdv_encode_volume(
         let vol = Volume { grid, data };
         let bytes = parallel(|| {
             with_progress(enc.progress, |p| match enc.target {
-                None => codec::encode_volume_with(&vol, &enc.opts, p).map(|(b, _)| b),
+                None => libsdv::encode_volume_with(&vol, &enc.opts, p).map(|(b, _)| b),
                 Some(db) => {
                     let reference = libsdv::surface::try_extract_mesh_at(&vol, 0.0)?;
                     if reference.triangles.is_empty() {
@@ -261,7 +261,7 @@ pub unsafe extern "C" fn sdv_encode_volume(
                              volume has no zero isosurface",
                         ));
                     }
-                    codec::encode_volume_to_psnr_with(
+                    libsdv::encode_volume_to_psnr_with(
                         &vol,
                         &reference,
                         &enc.opts,
@@ -315,7 +315,7 @@ pub unsafe extern "C" fn sdv_encode_memory_estimate(
         }
         let g = Grid::around(lo, hi, enc.opts.sizing)?;
         let need = g.len() as u64 * ENCODE_BYTES_PER_SAMPLE;
-        let avail = libsdv::volume::available_memory();
+        let avail = libsdv::available_memory();
         if let Some(b) = bytes.as_mut() {
             *b = need;
         }

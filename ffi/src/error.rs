@@ -296,15 +296,15 @@ pub(crate) fn with_progress<T>(
     }
 }
 
-/// The `SDV_SIGN_` value of a HEAD `sign_method` byte (spec §5).
-pub(crate) fn sign_code(method: u8) -> u32 {
+/// The `SDV_SIGN_` value of a HEAD `sign_method` (spec §5).
+pub(crate) fn sign_code(method: SignMethod) -> u32 {
     match method {
-        header::SIGN_PAPER => SDV_SIGN_PAPER,
-        header::SIGN_PSEUDONORMAL => SDV_SIGN_PSEUDONORMAL,
-        header::SIGN_WINDING => SDV_SIGN_WINDING,
-        header::SIGN_UNSIGNED => SDV_SIGN_UNSIGNED,
-        header::SIGN_SCALAR => SDV_SIGN_VOLUME,
-        _ => SDV_SIGN_OTHER,
+        SignMethod::Paper => SDV_SIGN_PAPER,
+        SignMethod::Pseudonormal => SDV_SIGN_PSEUDONORMAL,
+        SignMethod::Winding => SDV_SIGN_WINDING,
+        SignMethod::Unsigned => SDV_SIGN_UNSIGNED,
+        SignMethod::Scalar => SDV_SIGN_VOLUME,
+        SignMethod::Other(_) => SDV_SIGN_OTHER,
     }
 }
 

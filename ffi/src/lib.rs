@@ -9,21 +9,18 @@
 //! This file holds the ABI's version, constants and types; the functions live by domain in
 //! `error.rs` (statuses, the last error, the panic boundary `guard`, pointer checks),
 //! `version.rs` (versions, status names, thread count), `mesh.rs`, `encode.rs`, `decode.rs`
-//! (`sdv_decoder`, a thin layer over `libsdv::stream::StreamDecoder`), `volume.rs` and
+//! (`sdv_decoder`, a thin layer over `libsdv::StreamDecoder`), `volume.rs` and
 //! `threads.rs` (the workers of each call).
 #![allow(non_camel_case_types, clippy::missing_safety_doc)]
 // The negative statuses are written as casts so that cbindgen writes
 // `#define SDV_ERR_NULL (sdv_status)-1`, which parses as one operand in any expression.
 #![allow(clippy::unnecessary_cast)]
 
-use libsdv::codec::{self, Budget, EncodeOptions, Limits, Reconstruction, DECODE_BYTES_PER_SAMPLE};
-use libsdv::coder::Entropy;
-use libsdv::distance::Signing;
-use libsdv::format::header::{self, UpAxis};
-use libsdv::progress::{Progress, Reporter, Stage};
-use libsdv::stream::{Status, StreamDecoder, StreamInfo};
-use libsdv::volume::Sizing;
-use libsdv::{Error, Grid, Mesh, Volume};
+use libsdv::{
+    Budget, EncodeOptions, Entropy, Error, Grid, Limits, Mesh, Progress, Reconstruction, Reporter,
+    SignMethod, Signing, Sizing, Stage, Status, StreamDecoder, StreamInfo, UpAxis, Volume,
+    DECODE_BYTES_PER_SAMPLE,
+};
 use std::cell::Cell;
 use std::ffi::{c_char, c_void, CStr};
 use std::mem::offset_of;

@@ -7,9 +7,10 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use libsdv::codec::{Budget, Decoder};
-use libsdv::stream::{header_bound, Status, StreamDecoder};
+use libsdv::internals::stream::header_bound;
 use libsdv::Error;
+use libsdv::{Budget, Decoder};
+use libsdv::{Status, StreamDecoder};
 
 fuzz_target!(|data: &[u8]| {
     if data.len() < 2 {

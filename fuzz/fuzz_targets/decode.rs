@@ -2,7 +2,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use libsdv::codec::{Budget, Decoder};
+use libsdv::{Budget, Decoder};
 
 fuzz_target!(|data: &[u8]| {
     let Ok(d) = Decoder::open(data) else { return };

@@ -3,10 +3,11 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use libsdv::codec::{encode_volume, transform, Budget, Decoder, EncodeOptions, Weighting};
-use libsdv::coder::Entropy;
-use libsdv::threshold::ThresholdMode;
-use libsdv::wavelet::Layout;
+use libsdv::internals::codec::transform;
+use libsdv::internals::wavelet::Layout;
+use libsdv::Entropy;
+use libsdv::ThresholdMode;
+use libsdv::{encode_volume, Budget, Decoder, EncodeOptions, Weighting};
 use libsdv::{Grid, Volume};
 
 fuzz_target!(|data: &[u8]| {

@@ -22,7 +22,7 @@
 //! the field at `f0` agree on inside and outside. Every sample's sign is known from the field,
 //! so signs are not propagated.
 
-use super::sign::{SignMethod, SignRule};
+use super::sign::{SampleSign, SignRule};
 use super::Field;
 use crate::field::ScalarField;
 use crate::geometry::dist2;
@@ -172,7 +172,7 @@ pub fn initialise_surface(
         return Ok(Vec::new());
     }
     let side = field.sign.clone();
-    let rule = SignRule::new(&mesh, SignMethod::Pseudonormal);
+    let rule = SignRule::new(&mesh, SampleSign::Pseudonormal);
     let zero = super::zero_set::initialise(&mesh, &rule, field);
     // On the field's own samples the side is exact: it orients the surface's normals.
     let on_field = |s: usize| {

@@ -20,7 +20,7 @@ use crate::{Grid, Mesh, Result, Volume};
 use std::time::{Duration, Instant};
 
 pub use isosurface::{IsoOptions, ZeroSetRule};
-pub use sign::SignMethod;
+pub use sign::SampleSign;
 pub use winding::FastWinding;
 
 /// Per-sample state shared by the zero set and the propagation.
@@ -112,13 +112,13 @@ impl Field {
 /// Options of the distance transform.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct DistanceOptions {
-    pub sign: SignMethod,
+    pub sign: SampleSign,
 }
 
 impl Default for DistanceOptions {
     fn default() -> Self {
         DistanceOptions {
-            sign: SignMethod::Pseudonormal,
+            sign: SampleSign::Pseudonormal,
         }
     }
 }
@@ -160,7 +160,7 @@ pub struct DistanceStats {
     pub time_repair: Duration,
 }
 
-/// Every sign rule of the distance transform. [`SignMethod`] names the two the format's codec
+/// Every sign rule of the distance transform. [`SampleSign`] names the two the format's codec
 /// maps today; this adds winding numbers, unsigned distances and the automatic choice.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Signing {
@@ -168,10 +168,10 @@ pub enum Signing {
     /// oriented and its components' boxes do not overlap (where they are exact); winding
     /// numbers otherwise.
     Auto,
-    /// [`SignMethod::Pseudonormal`].
+    /// [`SampleSign::Pseudonormal`].
     #[default]
     Pseudonormal,
-    /// [`SignMethod::Paper`].
+    /// [`SampleSign::Paper`].
     Paper,
     /// Generalised winding numbers: inside where `|w| > ½` (robust to holes, soups, seams,
     /// overlapping and nested shells).
@@ -198,20 +198,20 @@ impl Signing {
     }
 
     /// The format-facing method, when it has one.
-    pub fn method(self) -> Option<SignMethod> {
+    pub fn method(self) -> Option<SampleSign> {
         match self {
-            Signing::Pseudonormal => Some(SignMethod::Pseudonormal),
-            Signing::Paper => Some(SignMethod::Paper),
+            Signing::Pseudonormal => Some(SampleSign::Pseudonormal),
+            Signing::Paper => Some(SampleSign::Paper),
             _ => None,
         }
     }
 }
 
-impl From<SignMethod> for Signing {
-    fn from(m: SignMethod) -> Signing {
+impl From<SampleSign> for Signing {
+    fn from(m: SampleSign) -> Signing {
         match m {
-            SignMethod::Pseudonormal => Signing::Pseudonormal,
-            SignMethod::Paper => Signing::Paper,
+            SampleSign::Pseudonormal => Signing::Pseudonormal,
+            SampleSign::Paper => Signing::Paper,
         }
     }
 }
@@ -387,7 +387,7 @@ fn transform(
         stats.time_winding = t.elapsed();
     }
     let t0 = Instant::now();
-    let method = signing.method().unwrap_or(SignMethod::Pseudonormal);
+    let method = signing.method().unwrap_or(SampleSign::Pseudonormal);
     // The sign rule (mostly sequential) is built while the zero set is found.
     let (signs, band) = rayon::join(
         || sign::SignRule::new(mesh, method),

@@ -6,7 +6,7 @@ use rayon::prelude::*;
 
 /// How the inside/outside sign of a zero-set sample is chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SignMethod {
+pub enum SampleSign {
     /// The paper's rules: face normal; on an edge the larger of the two dot products; on a
     /// vertex the common sign of all incident faces, or *ambiguous* (resolved afterwards by the
     /// majority of the 26 neighbours).
@@ -16,12 +16,12 @@ pub enum SignMethod {
     Pseudonormal,
 }
 
-impl SignMethod {
+impl SampleSign {
     /// The name used on the command line and in files.
     pub fn name(self) -> &'static str {
         match self {
-            SignMethod::Paper => "paper",
-            SignMethod::Pseudonormal => "pseudonormal",
+            SampleSign::Paper => "paper",
+            SampleSign::Pseudonormal => "pseudonormal",
         }
     }
 }
@@ -35,7 +35,7 @@ pub enum Sign {
 
 /// Adjacency and normals of a mesh, prepared once for the sign rule.
 pub struct SignRule {
-    method: SignMethod,
+    method: SampleSign,
     /// Unit normal per triangle (zero for a degenerate one).
     face_normal: Vec<V3>,
     /// Edge id of edge `k` (opposite corner `k`) of triangle `t`, at `3 t + k`.
@@ -56,7 +56,7 @@ pub struct SignRule {
 
 impl SignRule {
     /// Builds adjacency (welding exactly coincident vertices) and pseudonormals.
-    pub fn new(mesh: &Mesh, method: SignMethod) -> SignRule {
+    pub fn new(mesh: &Mesh, method: SampleSign) -> SignRule {
         let weld = weld_vertices(&mesh.positions);
         let nw = weld.iter().map(|&w| w as usize + 1).max().unwrap_or(0);
         let tris = &mesh.triangles;
@@ -163,14 +163,14 @@ impl SignRule {
         let of = |n: V3| -> Sign { Sign::Known(if dot(n, p) < 0.0 { -1 } else { 1 }) };
         match (self.method, feature) {
             (_, Feature::Face) => of(self.face_normal[tri]),
-            (SignMethod::Pseudonormal, Feature::Edge(k)) => {
+            (SampleSign::Pseudonormal, Feature::Edge(k)) => {
                 of(self.edge_pn[self.edge_of[3 * tri + k as usize] as usize])
             }
-            (SignMethod::Pseudonormal, Feature::Vertex(k)) => {
+            (SampleSign::Pseudonormal, Feature::Vertex(k)) => {
                 let v = mesh.triangles[tri][k as usize] as usize;
                 of(self.vert_pn[self.weld[v] as usize])
             }
-            (SignMethod::Paper, Feature::Edge(k)) => {
+            (SampleSign::Paper, Feature::Edge(k)) => {
                 let e = self.edge_of[3 * tri + k as usize] as usize;
                 let fs =
                     &self.edge_faces[self.edge_start[e] as usize..self.edge_start[e + 1] as usize];
@@ -180,7 +180,7 @@ impl SignRule {
                     .fold(0.0f64, |b, d| if d.abs() > b.abs() { d } else { b });
                 Sign::Known(if best < 0.0 { -1 } else { 1 })
             }
-            (SignMethod::Paper, Feature::Vertex(k)) => {
+            (SampleSign::Paper, Feature::Vertex(k)) => {
                 let w = self.weld[mesh.triangles[tri][k as usize] as usize] as usize;
                 let fs =
                     &self.vert_faces[self.vert_start[w] as usize..self.vert_start[w + 1] as usize];

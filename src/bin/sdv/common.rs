@@ -2,14 +2,14 @@
 
 pub(crate) use clap::{Args, ValueEnum};
 pub(crate) use indicatif::{ProgressBar, ProgressStyle};
-pub(crate) use libsdv::codec::{self, Budget, Decoder, EncodeOptions, Weighting};
-pub(crate) use libsdv::coder::Entropy;
-pub(crate) use libsdv::distance::{mesh_distance_with, DistanceStats, SignOptions, Signing};
-pub(crate) use libsdv::format::{SignMethod, UpAxis};
 pub(crate) use libsdv::metric::{compare, CompareOptions};
-pub(crate) use libsdv::threshold::ThresholdMode;
-pub(crate) use libsdv::volume::Sizing;
+pub(crate) use libsdv::Entropy;
+pub(crate) use libsdv::Sizing;
+pub(crate) use libsdv::ThresholdMode;
 pub(crate) use libsdv::{mesh, surface, Error, Grid, Mesh, Result, Volume};
+pub(crate) use libsdv::{mesh_distance_with, DistanceStats, SignOptions, Signing};
+pub(crate) use libsdv::{Budget, Decoder, EncodeOptions, Weighting};
+pub(crate) use libsdv::{SignMethod, UpAxis};
 pub(crate) use std::io::IsTerminal;
 pub(crate) use std::path::{Path, PathBuf};
 pub(crate) use std::time::{Duration, Instant};
@@ -241,7 +241,7 @@ pub(crate) fn grid_for(mesh: &Mesh, sizing: Sizing, name: &Path) -> Result<Grid>
 pub(crate) fn named(path: &Path, e: Error) -> Error {
     let p = path.display();
     match e {
-        e @ (Error::Invalid(libsdv::error::Invalid::Format(_)) | Error::Truncated { .. }) => {
+        e if e.format_error().is_some() || matches!(e, Error::Truncated { .. }) => {
             Error::file(p, None, e.to_string())
         }
         e => e.in_file(p),
@@ -350,7 +350,7 @@ pub(crate) fn open_sdv(path: &Path) -> Result<Decoder> {
     Decoder::open(&bytes).map_err(|e| named(path, e))
 }
 
-pub(crate) fn print_report(r: &codec::EncodeReport) {
+pub(crate) fn print_report(r: &libsdv::EncodeReport) {
     let t = &r.threshold;
     println!(
         "wavelet       {} steps, {:.3} s; kept {} of {} coefficients ({:.2} %)",

@@ -56,9 +56,9 @@ pub(crate) fn run(args: DecodeArgs) -> Result<()> {
         no_lod,
     } = args;
     let rec = if midpoint {
-        codec::Reconstruction::Midpoint
+        libsdv::Reconstruction::Midpoint
     } else {
-        codec::Reconstruction::Estimated
+        libsdv::Reconstruction::Estimated
     };
     let specs: Vec<SizeSpec> = match (bytes.is_empty(), passes) {
         (false, _) => bytes,

@@ -25,7 +25,7 @@ pub(crate) fn run(args: DemoArgs) -> Result<()> {
         sizing: Sizing::Resolution(resolution),
         ..EncodeOptions::default()
     };
-    let (bytes, report) = stage("encoding", || codec::encode_mesh(&m, &opts))?;
+    let (bytes, report) = stage("encoding", || libsdv::encode_mesh(&m, &opts))?;
     print_grid(&report.grid);
     if let Some(stats) = &report.distance {
         print_distance(stats);

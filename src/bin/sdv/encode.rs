@@ -2,7 +2,7 @@
 
 use super::common::*;
 use super::isosurface::{print_field, FieldArgs};
-use libsdv::distance::{field_distance, IsoOptions, ZeroSetRule};
+use libsdv::{field_distance, IsoOptions, ZeroSetRule};
 
 /// Encode a mesh, or the isosurface of a volume (`--iso`), as a progressive .sdv file.
 #[derive(clap::Args)]
@@ -136,10 +136,10 @@ fn finish(
     output: &Path,
 ) -> Result<()> {
     let (bytes, report) = match target {
-        None => stage("wavelet and coding", || codec::encode_volume(vol, opts)),
+        None => stage("wavelet and coding", || libsdv::encode_volume(vol, opts)),
         Some((db, reference)) => stage("fitting the size to the target error", || {
             let (bytes, report, reached) =
-                codec::encode_volume_to_psnr(vol, reference, opts, db, 200_000)?;
+                libsdv::encode_volume_to_psnr(vol, reference, opts, db, 200_000)?;
             println!("target        {db:.2} dB; reached {reached:.2} dB");
             Ok((bytes, report))
         }),
@@ -155,7 +155,7 @@ fn finish(
     if let Some(up) = opts.up {
         println!("up axis       {up} (recorded: version 1.1)");
     }
-    libsdv::io::write_atomic(output, |w| w.write_all(&bytes))?;
+    libsdv::write_atomic(output, |w| w.write_all(&bytes))?;
     println!("wrote         {}", output.display());
     Ok(())
 }
@@ -163,20 +163,12 @@ fn finish(
 /// The paper's verification step (V.B): the surface of the thresholded coefficients against the
 /// surface of all of them, both reconstructed losslessly; prints both and warns on a change.
 fn verify_threshold(vol: &Volume<f32>, opts: &EncodeOptions, steps: usize) -> Result<()> {
-    use libsdv::wavelet::{lifting, quantize, Layout};
-    let layout = Layout::new(vol.grid.dims, steps)?;
-    let q = opts.quant * vol.grid.h;
-    let surface_of = |mode: ThresholdMode| {
-        let (mut coeffs, _) = codec::transform(vol, &layout, q, mode);
-        lifting::inverse(&mut coeffs, &layout);
-        let v = Volume {
-            grid: vol.grid,
-            data: quantize::dequantize(&coeffs, q),
-        };
-        surface::topology(&surface::extract_mesh(&v))
+    let surface_of = |mode: ThresholdMode| -> Result<_> {
+        let v = libsdv::lossless_volume(vol, opts, steps, mode)?;
+        Ok(surface::topology(&surface::extract_mesh(&v)))
     };
-    let all = surface_of(ThresholdMode::None);
-    let kept = surface_of(opts.threshold);
+    let all = surface_of(ThresholdMode::None)?;
+    let kept = surface_of(opts.threshold)?;
     println!("verify        unthresholded: {}", topology_line(&all));
     println!("              thresholded:   {}", topology_line(&kept));
     if (all.components, all.genus) != (kept.components, kept.genus) {

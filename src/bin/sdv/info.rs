@@ -68,7 +68,7 @@ pub(crate) fn run(args: InfoArgs) -> Result<()> {
         println!("repair        {report}");
         println!("repaired      {}", topology_line(&surface::topology(&r)));
         println!("volume        {:.6} after repair", r.signed_volume());
-        let (s, why) = libsdv::distance::choose_signing(&r);
+        let (s, why) = libsdv::choose_signing(&r);
         println!("sign auto     {} ({why})", s.name());
     }
     Ok(())

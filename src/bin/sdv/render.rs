@@ -109,8 +109,8 @@ pub(crate) fn decode_mesh(
     budget: Budget,
     level: usize,
     iso_cells: Option<f64>,
-    rec: codec::Reconstruction,
-) -> Result<(Mesh, codec::Decoded)> {
+    rec: libsdv::Reconstruction,
+) -> Result<(Mesh, libsdv::Decoded)> {
     let dec =
         stage("decoding", || d.decode_with(budget, level, rec)).map_err(|e| named(input, e))?;
     let h = dec.volume.grid.h;
