@@ -3,6 +3,9 @@
 //! and 192^3 (quantisation 1/64 cell, surface weights, every default step): encoding the whole
 //! payload, decoding all of it, and decoding its first quarter.
 
+// criterion_main! defines an undocumented `pub fn main`.
+#![allow(missing_docs)]
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use libsdv::internals::codec::transform;
 use libsdv::internals::coder::{decode, encode, scale, CoderOptions};

@@ -1,5 +1,8 @@
 //! Distance-transform speed (paper IV) on a built-in bunny at several resolutions.
 
+// criterion_main! defines an undocumented `pub fn main`.
+#![allow(missing_docs)]
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use libsdv::Grid;
 use libsdv::Sizing;

@@ -1,5 +1,8 @@
 //! Marching-cubes extraction time on a sphere distance field at 128^3 and 256^3.
 
+// criterion_main! defines an undocumented `pub fn main`.
+#![allow(missing_docs)]
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use libsdv::surface::extract_mesh;
 use libsdv::{Grid, Volume};

@@ -1,6 +1,9 @@
 //! Forward and inverse 5/3 lifting (paper V.A) of a quantised sphere distance volume at 256^3
 //! and 512^3, every default step.
 
+// criterion_main! defines an undocumented `pub fn main`.
+#![allow(missing_docs)]
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use libsdv::internals::wavelet::{forward, inverse, Layout};
 use std::time::{Duration, Instant};

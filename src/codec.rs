@@ -25,7 +25,9 @@ pub struct EncodeOptions {
     pub repair: bool,
     /// Quantisation step `q` as a fraction of the cell width.
     pub quant: f64,
+    /// Which coefficients the thresholding drops (paper V.B).
     pub threshold: ThresholdMode,
+    /// The entropy coder of the payload (spec §13.9).
     pub entropy: Entropy,
     /// Largest file size in bytes; the payload is cut at the pass or byte that fits.
     pub max_bytes: Option<usize>,
@@ -86,18 +88,27 @@ pub const MAX_LEVELS: usize = 8;
 /// What the encoder did.
 #[derive(Clone, Debug)]
 pub struct EncodeReport {
+    /// The grid of the volume.
     pub grid: Grid,
+    /// What the distance transform did (meshes only).
     pub distance: Option<DistanceStats>,
+    /// What the thresholding kept.
     pub threshold: ThresholdStats,
+    /// Lifting steps.
     pub steps: usize,
+    /// The most significant bit plane coded.
     pub top_plane: u8,
     /// Passes in the file, and how many a complete coding has.
     pub passes: usize,
+    /// Passes a complete coding has.
     pub passes_total: usize,
     /// Bytes before the payload (signature, HEAD, BAND, PASS, meta, DATA framing).
     pub overhead: usize,
+    /// Bytes of the file.
     pub bytes: usize,
+    /// Time spent on quantisation, lifting and thresholding.
     pub time_transform: Duration,
+    /// Time spent coding.
     pub time_coding: Duration,
 }
 
@@ -420,9 +431,11 @@ pub struct Decoder {
 /// A decoded distance volume and what it took.
 #[derive(Clone, Debug)]
 pub struct Decoded {
+    /// The distance volume (world units).
     pub volume: Volume<f32>,
     /// File bytes that contributed (headers included).
     pub bytes_used: usize,
+    /// Passes decoded completely.
     pub passes_complete: usize,
     /// True when every pass was decoded.
     pub complete: bool,
@@ -532,6 +545,7 @@ impl Decoder {
         Ok(Decoder { read, layout })
     }
 
+    /// The HEAD chunk (spec §5).
     pub fn header(&self) -> &Header {
         &self.read.file.header
     }
@@ -549,15 +563,19 @@ impl Decoder {
             0.0
         }
     }
+    /// The subband layout of the grid (spec §12).
     pub fn layout(&self) -> &Layout {
         &self.layout
     }
+    /// The PASS index (spec §7).
     pub fn passes(&self) -> &[PassEntry] {
         &self.read.file.passes
     }
+    /// The BAND entries (spec §6).
     pub fn subbands(&self) -> &[SubbandEntry] {
         &self.read.file.subbands
     }
+    /// The META text, if the file has one (spec §9).
     pub fn meta(&self) -> Option<&str> {
         self.read.file.meta.as_deref()
     }
@@ -569,9 +587,11 @@ impl Decoder {
     pub fn payload_present(&self) -> usize {
         self.read.file.payload.len()
     }
+    /// The payload length DATA declares.
     pub fn payload_total(&self) -> usize {
         self.read.payload_total
     }
+    /// True when the file ends inside its payload.
     pub fn truncated(&self) -> bool {
         self.read.truncated
     }

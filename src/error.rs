@@ -23,7 +23,9 @@ pub enum Error {
     /// An I/O failure on a named file.
     #[error("{path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// What the system said.
         #[source]
         source: std::io::Error,
     },
@@ -52,7 +54,7 @@ pub enum Error {
         inside: String,
     },
     /// A long call stopped because its progress callback asked it to
-    /// ([`crate::progress`]); it returns nothing.
+    /// ([`Progress`](crate::Progress)); it returns nothing.
     #[error("cancelled by the progress callback")]
     Cancelled,
 }
@@ -69,8 +71,11 @@ pub enum Invalid {
     /// what is wrong.
     #[error("{file}: {}{what}", line.map_or(String::new(), |l| format!("line {l}: ")))]
     File {
+        /// The file, by name.
         file: String,
+        /// Its 1-based line, for a text file.
         line: Option<usize>,
+        /// What is wrong.
         what: String,
     },
     /// An argument, option or in-memory input that breaks a precondition (a quantisation step

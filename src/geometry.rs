@@ -3,22 +3,27 @@
 /// A point or vector in double precision.
 pub type V3 = [f64; 3];
 
+/// a − b.
 #[inline]
 pub fn sub(a: V3, b: V3) -> V3 {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
+/// a + b.
 #[inline]
 pub fn add(a: V3, b: V3) -> V3 {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
+/// s·a.
 #[inline]
 pub fn scale(a: V3, s: f64) -> V3 {
     [a[0] * s, a[1] * s, a[2] * s]
 }
+/// a · b.
 #[inline]
 pub fn dot(a: V3, b: V3) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
+/// a × b.
 #[inline]
 pub fn cross(a: V3, b: V3) -> V3 {
     [
@@ -27,14 +32,17 @@ pub fn cross(a: V3, b: V3) -> V3 {
         a[0] * b[1] - a[1] * b[0],
     ]
 }
+/// |a|².
 #[inline]
 pub fn norm2(a: V3) -> f64 {
     dot(a, a)
 }
+/// |a|.
 #[inline]
 pub fn norm(a: V3) -> f64 {
     dot(a, a).sqrt()
 }
+/// |a − b|².
 #[inline]
 pub fn dist2(a: V3, b: V3) -> f64 {
     norm2(sub(a, b))

@@ -47,6 +47,7 @@ pub struct Reporter<F> {
 }
 
 impl<F: FnMut(Stage, f64) -> bool + Send> Reporter<F> {
+    /// A reporter calling `f(stage, fraction)`; `f` returns false to cancel.
     pub fn new(f: F) -> Self {
         Reporter {
             state: Mutex::new((f, 0.0)),

@@ -4,7 +4,7 @@
 //! region) asks only for that part.
 //!
 //! ```
-//! use libsdv::source::ByteSource;
+//! use libsdv::ByteSource;
 //! let bytes = vec![1u8, 2, 3, 4];
 //! let mut buf = [0u8; 3];
 //! assert_eq!(bytes.read_at(2, &mut buf).unwrap(), 2);

@@ -8,8 +8,7 @@
 //! for the same prefix (a push that fails leaves the decoder as it was).
 //!
 //! ```no_run
-//! use libsdv::codec::Budget;
-//! use libsdv::stream::{Status, StreamDecoder};
+//! use libsdv::{Budget, Status, StreamDecoder};
 //! # fn main() -> libsdv::Result<()> {
 //! let file = std::fs::read("horse.sdv").unwrap();
 //! let mut dec = StreamDecoder::new();
@@ -44,7 +43,30 @@ pub enum Status {
     Ready,
 }
 
-/// A `.sdv` file decoded as its bytes arrive; see the [module](self) documentation.
+/// Decoding a `.sdv` file as its bytes arrive (a download, a viewer redrawing as it goes).
+///
+/// A [`StreamDecoder`] is fed the file's bytes in order with [`StreamDecoder::push`], in pieces
+/// of any size. It stores them once; until the header is complete it says how many bytes the
+/// header takes at least ([`Status::NeedMore`]), and from then on any decode is possible
+/// ([`Status::Ready`]). A decode of the bytes present gives what [`Decoder::open`] of that
+/// prefix and [`Decoder::decode`] give, bit for bit, and every error is the one `open` gives
+/// for the same prefix (a push that fails leaves the decoder as it was).
+///
+/// ```no_run
+/// use libsdv::{Budget, Status, StreamDecoder};
+/// # fn main() -> libsdv::Result<()> {
+/// let file = std::fs::read("horse.sdv").unwrap();
+/// let mut dec = StreamDecoder::new();
+/// for piece in file.chunks(1024) {
+///     if let Status::Ready = dec.push(piece)? {
+///         let decoded = dec.decode(Budget::All, 0)?;
+///         println!("{} bytes: {} samples", dec.len(), decoded.volume.data.len());
+///     }
+/// }
+/// # Ok(())
+/// # }
+/// ```
+///
 pub struct StreamDecoder {
     /// Every byte pushed, in order: the only copy.
     bytes: Vec<u8>,

@@ -62,6 +62,7 @@ fn huge_pages<T>(buf: &mut [std::mem::MaybeUninit<T>]) {
 /// A regular grid: sample `(i, j, k)` sits at `origin + h * (i, j, k)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Grid {
+    /// Position of sample (0, 0, 0).
     pub origin: [f64; 3],
     /// Isotropic cell width.
     pub h: f64,
@@ -188,7 +189,9 @@ pub fn available_memory() -> Option<u64> {
 /// A dense field of samples on a [`Grid`], x fastest.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Volume<T> {
+    /// The grid.
     pub grid: Grid,
+    /// The samples, x fastest.
     pub data: Vec<T>,
 }
 

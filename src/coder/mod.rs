@@ -59,6 +59,7 @@ impl Entropy {
 /// What [`encode`] does.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct CoderOptions {
+    /// The entropy coder (spec §13.9).
     pub entropy: Entropy,
     /// Left shift per subband `0..layout.len()`, then one for the low-pass block (index
     /// `layout.len()`); coefficients are coded as `c << w`. Empty means all 0.
@@ -104,7 +105,9 @@ pub enum PassKind {
 /// One complete pass in the payload.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Pass {
+    /// The bit plane.
     pub plane: u8,
+    /// Sorting or refinement.
     pub kind: PassKind,
     /// Payload byte offset where the pass ends.
     pub end: usize,
@@ -113,6 +116,7 @@ pub struct Pass {
 /// The output of [`encode`].
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Encoded {
+    /// The coded bytes.
     pub payload: Vec<u8>,
     /// Highest bit plane coded (highest set bit of any weighted magnitude; 0 if all are 0).
     pub top_plane: u8,

@@ -489,20 +489,26 @@ mod tests {
         }
     }
 
-    #[test]
-    fn every_prefix_gives_correct_certain_bits_and_exact_need() {
-        let segs = sample(7, 200);
+    /// Codes `segs` (bits with their context of four), one terminated segment each: the
+    /// payload and the segment ends.
+    fn encode_segments(segs: &[Vec<(bool, usize)>]) -> (Vec<u8>, Vec<usize>) {
         let mut enc = Encoder::new();
         let mut ctx = [Context::INIT; 4];
         let mut ends = vec![];
-        for s in &segs {
+        for s in segs {
             for &(b, c) in s {
                 enc.encode(b, &mut ctx[c]);
             }
             enc.flush();
             ends.push(enc.len());
         }
-        let data = enc.into_bytes();
+        (enc.into_bytes(), ends)
+    }
+
+    #[test]
+    fn every_prefix_gives_correct_certain_bits_and_exact_need() {
+        let segs = sample(7, 200);
+        let (data, ends) = encode_segments(&segs);
         let all: Vec<&Vec<(bool, usize)>> = segs.iter().collect();
         let run = |prefix: &[u8], ends: &[usize]| -> (usize, usize) {
             let mut dec = Decoder::new(prefix, ends);
@@ -543,17 +549,7 @@ mod tests {
     #[test]
     fn resumed_registers_continue_as_a_decoder_of_the_longer_prefix() {
         let segs = sample(11, 150);
-        let mut enc = Encoder::new();
-        let mut ctx = [Context::INIT; 4];
-        let mut ends = vec![];
-        for s in &segs {
-            for &(b, c) in s {
-                enc.encode(b, &mut ctx[c]);
-            }
-            enc.flush();
-            ends.push(enc.len());
-        }
-        let data = enc.into_bytes();
+        let (data, ends) = encode_segments(&segs);
         // The decisions, `None` at each segment end.
         let all: Vec<Option<(bool, usize)>> = segs
             .iter()

@@ -47,6 +47,7 @@ pub struct IsoOptions {
     /// Newton iterations after the linearised step (0: the paper's single step); only for
     /// [`ZeroSetRule::Linear`].
     pub newton: usize,
+    /// How the zero set's samples are placed on the isosurface.
     pub rule: ZeroSetRule,
 }
 

@@ -31,10 +31,15 @@ pub use winding::FastWinding;
 /// whose sign is not propagated.
 #[derive(Clone, Debug)]
 pub struct Field {
+    /// The grid the field is sampled on.
     pub grid: Grid,
+    /// Per sample, the x, y and z of its closest surface point.
     pub cp: [Vec<f32>; 3],
+    /// Per sample, the squared distance to that point.
     pub d2: Vec<f32>,
+    /// Per sample, +1 outside, −1 inside, 0 unknown.
     pub sign: Vec<i8>,
+    /// Per sample, an ambiguous vertex sample (paper IV.C).
     pub amb: Vec<bool>,
     /// The triangle and feature of `cp`, as [`sign::feature_code`] (`u32::MAX` before any).
     pub feature: Vec<u32>,
@@ -112,6 +117,7 @@ impl Field {
 /// Options of the distance transform.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct DistanceOptions {
+    /// The sign rule of zero-set samples.
     pub sign: SampleSign,
 }
 
@@ -138,6 +144,7 @@ pub struct DistanceStats {
     pub resolved_by_majority: usize,
     /// The mesh was wound inward (negative signed volume), so all signs were flipped.
     pub flipped: bool,
+    /// Time spent on the zero set (the samples next to the surface).
     pub time_zero_set: Duration,
     /// Propagation and signing.
     pub time_propagation: Duration,
@@ -157,6 +164,7 @@ pub struct DistanceStats {
     pub internal_dropped: usize,
     /// Time spent on winding numbers and on repair.
     pub time_winding: Duration,
+    /// Time spent repairing the mesh.
     pub time_repair: Duration,
 }
 
@@ -219,6 +227,7 @@ impl From<SampleSign> for Signing {
 /// Options of [`mesh_distance_with`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SignOptions {
+    /// The sign rule.
     pub signing: Signing,
     /// Repair a copy of the mesh first ([`repair::repair`]); distances are unchanged by it.
     pub repair: bool,

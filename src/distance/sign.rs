@@ -29,7 +29,9 @@ impl SampleSign {
 /// A sign for a sample: +1 outside, −1 inside, or ambiguous.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Sign {
+    /// +1 outside, −1 inside.
     Known(i8),
+    /// The paper's ambiguous vertex case, resolved later by the neighbours.
     Ambiguous,
 }
 

@@ -18,8 +18,11 @@ pub const MAX_PIXELS: usize = 1 << 26;
 /// Pixels in rows, top row first.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Canvas {
+    /// Pixels per row.
     pub width: usize,
+    /// Rows.
     pub height: usize,
+    /// The pixels, rows top first.
     pub pixels: Vec<Rgb>,
 }
 

@@ -11,8 +11,11 @@ use std::path::Path;
 /// One layer read back from an EXR file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExrLayer {
+    /// Layer name (none: the single channel `Y`).
     pub name: Option<String>,
+    /// Pixels per row.
     pub width: usize,
+    /// Rows.
     pub height: usize,
     /// The `Y` channel, rows top first.
     pub y: Vec<f32>,

@@ -5,6 +5,7 @@ use super::canvas::{Canvas, Rgb};
 
 /// Glyph width and height (above the baseline) in font pixels.
 pub const GLYPH_W: usize = 5;
+/// Glyph height in pixels.
 pub const GLYPH_H: usize = 7;
 /// Rows below the baseline used by descenders.
 pub const DESCENT: usize = 2;

@@ -20,7 +20,9 @@ use std::path::Path;
 /// One named mesh of a glTF file (a scene, node and mesh all get `name`).
 #[derive(Clone, Copy, Debug)]
 pub struct Part<'a> {
+    /// The scene's name.
     pub name: &'a str,
+    /// Its mesh.
     pub mesh: &'a Mesh,
 }
 

@@ -27,6 +27,7 @@ pub struct LodOptions {
     pub level: usize,
     /// Iso value in cells of `level`'s grid; `None`: 0, or ½ for an unsigned file.
     pub iso_cells: Option<f64>,
+    /// How a prefix's unknown coefficients are reconstructed.
     pub reconstruction: Reconstruction,
     /// How much worse than its prefix at `level`, in dB of PSNR against the complete file, a
     /// coarser grid may make a budget's surface (0.5 dB: 6 % more RMS error).
@@ -50,10 +51,13 @@ impl Default for LodOptions {
 /// One level of detail.
 #[derive(Clone, Debug)]
 pub struct Lod {
+    /// The budget the level decodes.
     pub budget: Budget,
+    /// Its surface.
     pub mesh: Mesh,
     /// File bytes the budget decoded.
     pub bytes_used: usize,
+    /// True when the budget reaches the end of the file.
     pub complete: bool,
     /// Cell width of the mesh's grid, in cells of the finest level.
     pub scale: f64,

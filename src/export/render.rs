@@ -261,6 +261,7 @@ impl Default for RenderOptions {
 /// A rendered picture and how much of it the surface covers.
 #[derive(Clone, Debug)]
 pub struct Rendered {
+    /// The picture.
     pub image: Canvas,
     /// Fraction of the picture's samples that show the surface.
     pub coverage: f64,

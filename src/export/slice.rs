@@ -9,12 +9,16 @@ use crate::{Error, Result, Volume};
 /// The axis a slice is taken across.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Axis {
+    /// Across x: a y–z picture.
     X,
+    /// Across y: an x–z picture.
     Y,
+    /// Across z: an x–y picture.
     Z,
 }
 
 impl Axis {
+    /// 0, 1 or 2.
     pub fn index(self) -> usize {
         match self {
             Axis::X => 0,
@@ -22,6 +26,7 @@ impl Axis {
             Axis::Z => 2,
         }
     }
+    /// "x", "y" or "z".
     pub fn name(self) -> &'static str {
         ["x", "y", "z"][self.index()]
     }
@@ -40,9 +45,13 @@ impl Axis {
 /// coordinate along the vertical axis, so the picture is seen with that axis pointing up).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Slice {
+    /// The axis the slice is across.
     pub axis: Axis,
+    /// Sample index along that axis.
     pub index: usize,
+    /// Samples per row.
     pub width: usize,
+    /// Rows.
     pub height: usize,
     /// Cell width of the volume, in its units.
     pub cell: f64,

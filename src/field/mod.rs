@@ -36,15 +36,25 @@ use std::path::Path;
 /// The scalar types the readers understand.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ScalarType {
+    /// Signed 8-bit integers.
     I8,
+    /// Unsigned 8-bit integers.
     U8,
+    /// Signed 16-bit integers.
     I16,
+    /// Unsigned 16-bit integers.
     U16,
+    /// Signed 32-bit integers.
     I32,
+    /// Unsigned 32-bit integers.
     U32,
+    /// Signed 64-bit integers.
     I64,
+    /// Unsigned 64-bit integers.
     U64,
+    /// IEEE 754 single precision.
     F32,
+    /// IEEE 754 double precision.
     F64,
 }
 
@@ -97,11 +107,15 @@ impl ScalarType {
 /// at `origin + (i·sx, j·sy, k·sz)`; `data` is x fastest.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ScalarField {
+    /// Samples along x, y and z.
     pub dims: [usize; 3],
+    /// Sample spacing along x, y and z, in the file's units.
     pub spacing: [f64; 3],
+    /// Position of sample (0, 0, 0).
     pub origin: [f64; 3],
     /// The type the file stored (the samples themselves are converted to `f32`).
     pub scalar: ScalarType,
+    /// The samples, x fastest.
     pub data: Vec<f32>,
 }
 
@@ -447,9 +461,13 @@ pub(crate) fn check_memory(bytes: usize, file: &str) -> Result<()> {
 /// How the data bytes are stored.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Encoding {
+    /// The bytes as they are.
     Raw,
+    /// gzip-compressed.
     Gzip,
+    /// zlib-compressed.
     Zlib,
+    /// Numbers as text, separated by white space.
     Ascii,
 }
 

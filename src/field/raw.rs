@@ -8,10 +8,15 @@ use std::path::Path;
 /// How a raw file is laid out.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RawLayout {
+    /// Samples along x, y and z (x fastest in the file).
     pub dims: [usize; 3],
+    /// The type of each sample.
     pub scalar: ScalarType,
+    /// Multi-byte samples are big endian.
     pub big_endian: bool,
+    /// Sample spacing along x, y and z.
     pub spacing: [f64; 3],
+    /// Position of sample (0, 0, 0).
     pub origin: [f64; 3],
     /// Bytes before the first sample (after decompression).
     pub skip: usize,

@@ -156,11 +156,17 @@ pub const UP_OFFSET: usize = 61;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[repr(u8)]
 pub enum UpAxis {
+    /// Up is +x (byte 1).
     PosX = 1,
+    /// Up is +y (byte 2).
     PosY = 2,
+    /// Up is +z (byte 3).
     PosZ = 3,
+    /// Up is −x (byte 4).
     NegX = 4,
+    /// Up is −y (byte 5).
     NegY = 5,
+    /// Up is −z (byte 6).
     NegZ = 6,
 }
 
@@ -267,7 +273,9 @@ impl std::str::FromStr for UpAxis {
 /// The HEAD chunk (spec §5).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Header {
+    /// Format major version (spec §10).
     pub version_major: u8,
+    /// Format minor version: 1.0 without an up axis, 1.1 with one (spec §10).
     pub version_minor: u8,
     /// Samples along x, y and z.
     pub dims: [u32; 3],
@@ -299,10 +307,13 @@ pub struct Header {
 /// weight: BAND (spec §6) stores the weight; the region is the layout's (section 12).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SubbandEntry {
+    /// Axis the subband's lifting step filtered (0 x, 1 y, 2 z), or [`LOWPASS_AXIS`].
     pub axis: u8,
     /// Bit shift applied to this subband's coefficients before coding (≤ [`MAX_WEIGHT`]).
     pub weight: u8,
+    /// First coefficient of the region, per axis.
     pub start: [u32; 3],
+    /// Extent of the region, per axis.
     pub size: [u32; 3],
 }
 
@@ -310,6 +321,7 @@ pub struct SubbandEntry {
 /// `i` is pass `i` of the canonical sequence ([`check_passes`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PassEntry {
+    /// Bit plane the pass codes.
     pub plane: u8,
     /// [`PASS_SORTING`] or [`PASS_REFINEMENT`].
     pub kind: u8,

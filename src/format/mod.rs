@@ -21,6 +21,7 @@ use header::{BAND_ENTRY_LEN, HEAD_LEN, PASS_ENTRY_LEN};
 /// Everything a `.sdv` file holds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SdvFile {
+    /// HEAD.
     pub header: Header,
     /// One entry per lifting step, then the low-pass block (spec §6).
     pub subbands: Vec<SubbandEntry>,

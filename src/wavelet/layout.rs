@@ -17,7 +17,9 @@ use crate::{Error, Result};
 /// An axis-aligned box of coefficients: `start` and `size` per axis.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Region {
+    /// First coefficient, per axis.
     pub start: [usize; 3],
+    /// Extent, per axis.
     pub size: [usize; 3],
 }
 
@@ -35,14 +37,18 @@ impl Region {
 /// One lifting step: the axis it filters and the extent of the low-pass block it splits.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Step {
+    /// The axis it filters (0 x, 1 y, 2 z).
     pub axis: usize,
+    /// The low-pass block it splits.
     pub extent: [usize; 3],
 }
 
 /// Every step of a transform of a volume of `dims` samples.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Layout {
+    /// Samples of the volume along x, y and z.
     pub dims: [usize; 3],
+    /// The steps, finest first.
     pub steps: Vec<Step>,
 }
 
