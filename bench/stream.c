@@ -35,10 +35,16 @@ static void die(const char *what, sdv_status s) {
 
 int main(int argc, char **argv) {
     if (argc < 2) {
-        fprintf(stderr, "usage: %s FILE [PIECE]\n", argv[0]);
+        fprintf(stderr, "usage: %s FILE [PIECE] [THREADS]\n", argv[0]);
         return 2;
     }
     size_t piece = argc > 2 ? (size_t)strtoul(argv[2], NULL, 10) : 1024;
+    /* The library's default is one worker thread; a viewer would ask for the cores. */
+    unsigned threads = argc > 3 ? (unsigned)strtoul(argv[3], NULL, 10) : 1;
+    if (sdv_set_threads(threads) != SDV_OK) {
+        fprintf(stderr, "sdv_set_threads(%u): %s\n", threads, sdv_last_error());
+        return 1;
+    }
     if (piece == 0) piece = 1024;
     FILE *f = fopen(argv[1], "rb");
     if (!f) { perror(argv[1]); return 1; }
@@ -96,7 +102,7 @@ int main(int argc, char **argv) {
     sdv_mesh_free(mesh);
     sdv_decoder_free(dec);
 
-    printf("file %s: %zu bytes in %zu-byte pieces\n", argv[1], size, piece);
+    printf("file %s: %zu bytes in %zu-byte pieces, %u thread(s)\n", argv[1], size, piece, threads);
     printf("streamed: %.3f s (%.3f s in the 10 decodes), last mesh %zu triangles\n", t_stream,
            t_decode, tris_last);
     printf("one open+decode: %.3f s, %zu triangles%s\n", t_once, tris_once,

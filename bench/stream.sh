@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The streaming measurement of issue 23: builds bench/stream.c against the C library
 # (cargo's cdylib in target/release, from ffi/sdv.h) and runs it.
-# Usage: bench/stream.sh [FILE.sdv] [PIECE]   (default: the horse encoded at resolution 256,
-# SDV_HORSE=path/to/horse.ply, 1024-byte pieces)
+# Usage: bench/stream.sh [FILE.sdv] [PIECE] [THREADS]   (default: the horse encoded at resolution 256,
+# SDV_HORSE=path/to/horse.ply, 1024-byte pieces, the library's default of 1 thread)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$here/.."
@@ -22,4 +22,4 @@ if [ -z "$file" ]; then
   "$lib/sdv" encode "${SDV_HORSE:-/work/shared/data/meshes/horse.ply}" --resolution 256 \
       -o "$file" >/dev/null
 fi
-"$out/stream" "$file" "${2:-1024}"
+"$out/stream" "$file" "${2:-1024}" "${3:-1}"
