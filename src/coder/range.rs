@@ -231,18 +231,11 @@ impl Registers {
 #[derive(Debug)]
 pub struct Decoder<'a> {
     data: &'a [u8],
-    pos: usize,
-    code: u32,
-    range: u32,
-    missing: u32,
-    /// The last four bytes read (padding included), the latest lowest.
-    window: u32,
-    started: bool,
-    used: usize,
-    /// The end of each listed segment (PASS `end`), the index of the current one, and its
-    /// end (`usize::MAX` past the listed ones).
+    /// The registers ([`Registers`]): all the state that carries over to a longer prefix.
+    r: Registers,
+    /// The end of each listed segment (PASS `end`), and the current one's end (`usize::MAX`
+    /// past the listed ones).
     ends: &'a [usize],
-    segment: usize,
     end: usize,
 }
 
@@ -271,33 +264,26 @@ impl<'a> Decoder<'a> {
         let end = ends.get(regs.segment).copied().unwrap_or(usize::MAX);
         let mut d = Decoder {
             data,
-            pos: regs.pos,
-            code: regs.code,
-            range: regs.range,
-            missing: regs.missing,
-            window: regs.window,
-            started: regs.started,
-            used: regs.used,
+            r: regs,
             ends,
-            segment: regs.segment,
             end,
         };
-        if d.started && d.missing > 0 {
-            let m = d.missing as usize;
+        if d.r.started && d.r.missing > 0 {
+            let m = d.r.missing as usize;
             let mut patch = 0u32;
-            for p in d.pos.saturating_sub(m)..d.pos {
+            for p in d.r.pos.saturating_sub(m)..d.r.pos {
                 let b = match data.get(p) {
                     Some(&b) if p < end => b as u32,
                     _ => 0,
                 };
                 patch = (patch << 8) | b;
             }
-            d.code = d.code.wrapping_add(patch);
-            d.window = d.window.wrapping_add(patch);
-            d.missing = if data.len() >= end {
+            d.r.code = d.r.code.wrapping_add(patch);
+            d.r.window = d.r.window.wrapping_add(patch);
+            d.r.missing = if data.len() >= end {
                 0
             } else {
-                (m.min(d.pos.saturating_sub(data.len()))) as u32
+                (m.min(d.r.pos.saturating_sub(data.len()))) as u32
             };
         }
         d
@@ -305,33 +291,24 @@ impl<'a> Decoder<'a> {
 
     /// The registers, to resume with later ([`Decoder::resume`]).
     pub fn registers(&self) -> Registers {
-        Registers {
-            pos: self.pos,
-            code: self.code,
-            range: self.range,
-            missing: self.missing,
-            window: self.window,
-            started: self.started,
-            used: self.used,
-            segment: self.segment,
-        }
+        self.r
     }
 
     /// The next byte of the segment: past its end 0, known when the data holds the whole
     /// segment, else counted as missing.
     #[inline]
     fn next_byte(&mut self) -> u32 {
-        let b = match self.data.get(self.pos) {
-            Some(&b) if self.pos < self.end => b as u32,
+        let b = match self.data.get(self.r.pos) {
+            Some(&b) if self.r.pos < self.end => b as u32,
             _ => {
                 if self.data.len() < self.end {
-                    self.missing = (self.missing + 1).min(4);
+                    self.r.missing = (self.r.missing + 1).min(4);
                 }
                 0
             }
         };
-        self.pos += 1;
-        self.window = (self.window << 8) | b;
+        self.r.pos += 1;
+        self.r.window = (self.r.window << 8) | b;
         b
     }
 
@@ -339,37 +316,37 @@ impl<'a> Decoder<'a> {
     /// data (then nothing changes and no later call is meaningful).
     #[inline]
     pub fn decode(&mut self, ctx: &mut Context) -> Option<bool> {
-        if !self.started {
-            self.started = true;
-            self.range = u32::MAX;
-            self.missing = 0;
-            self.code = 0;
+        if !self.r.started {
+            self.r.started = true;
+            self.r.range = u32::MAX;
+            self.r.missing = 0;
+            self.r.code = 0;
             for _ in 0..4 {
-                self.code = (self.code << 8) | self.next_byte();
+                self.r.code = (self.r.code << 8) | self.next_byte();
             }
         }
-        let bound = (self.range >> PROB_BITS) * ctx.p0();
-        let unknown = (1u64 << (8 * self.missing)) - 1;
-        let bit = if self.code as u64 + unknown < bound as u64 {
+        let bound = (self.r.range >> PROB_BITS) * ctx.p0();
+        let unknown = (1u64 << (8 * self.r.missing)) - 1;
+        let bit = if self.r.code as u64 + unknown < bound as u64 {
             false
-        } else if self.code >= bound {
+        } else if self.r.code >= bound {
             true
         } else {
             return None;
         };
-        if self.pos - self.missing as usize > self.used {
-            self.used = self.need(bit, bound).min(self.end);
+        if self.r.pos - self.r.missing as usize > self.r.used {
+            self.r.used = self.need(bit, bound).min(self.end);
         }
         if bit {
-            self.code -= bound;
-            self.range -= bound;
+            self.r.code -= bound;
+            self.r.range -= bound;
         } else {
-            self.range = bound;
+            self.r.range = bound;
         }
         ctx.update(bit);
-        while self.range < TOP {
-            self.range <<= 8;
-            self.code = (self.code << 8) | self.next_byte();
+        while self.r.range < TOP {
+            self.r.range <<= 8;
+            self.r.code = (self.r.code << 8) | self.next_byte();
         }
         Some(bit)
     }
@@ -379,8 +356,8 @@ impl<'a> Decoder<'a> {
     #[inline]
     fn certain_without(&self, t: usize, bit: bool, bound: u32) -> bool {
         // The value of the last `t` bytes read (t ≤ 4: they are all in the window).
-        let val = self.window as u64 & ((1u64 << (8 * t)) - 1);
-        let code_t = self.code as i64 - val as i64;
+        let val = self.r.window as u64 & ((1u64 << (8 * t)) - 1);
+        let code_t = self.r.code as i64 - val as i64;
         if bit {
             code_t >= bound as i64
         } else {
@@ -391,38 +368,38 @@ impl<'a> Decoder<'a> {
     /// The shortest data length with which the current (certain) decision is still certain,
     /// if longer than `used`; else `used`.
     fn need(&self, bit: bool, bound: u32) -> usize {
-        let known = self.missing as usize;
-        let t0 = self.pos - self.used;
+        let known = self.r.missing as usize;
+        let t0 = self.r.pos - self.r.used;
         if t0 <= 3 && self.certain_without(t0, bit, bound) {
-            return self.used;
+            return self.r.used;
         }
         for t in (known + 1..t0.min(4)).rev() {
             if self.certain_without(t, bit, bound) {
-                return self.pos - t;
+                return self.r.pos - t;
             }
         }
-        self.pos - known
+        self.r.pos - known
     }
 
     /// End of a segment: the next decision starts the next segment, at this one's listed
     /// end (where reading stopped, past the listed ones).
     pub fn end_segment(&mut self) {
-        self.started = false;
-        if let Some(&end) = self.ends.get(self.segment) {
-            self.pos = end;
+        self.r.started = false;
+        if let Some(&end) = self.ends.get(self.r.segment) {
+            self.r.pos = end;
         }
-        self.segment += 1;
-        self.end = self.ends.get(self.segment).copied().unwrap_or(usize::MAX);
+        self.r.segment += 1;
+        self.end = self.ends.get(self.r.segment).copied().unwrap_or(usize::MAX);
     }
 
     /// Shortest prefix of the data on which every decision so far is certain.
     pub fn bytes_used(&self) -> usize {
-        self.used
+        self.r.used
     }
 
     /// Position of the next byte to read (the end of the segment after its last decision).
     pub fn position(&self) -> usize {
-        self.pos
+        self.r.pos
     }
 }
 
