@@ -3,7 +3,9 @@
 //! Readers: NRRD ([`nrrd`], attached or detached header; raw, gzip or ASCII data), MetaImage
 //! ([`metaimage`], `.mhd`/`.mha`, raw or zlib data), VTK legacy `STRUCTURED_POINTS`
 //! ([`vtk`], binary big-endian or ASCII), NIfTI-1 ([`nifti`], `.nii`, `.nii.gz`), INRIMAGE-4
-//! ([`inr`]) and headerless raw ([`raw`], layout given by the caller). Every reader gives a
+//! ([`inr`]) and headerless raw ([`raw`], layout given by the caller); and a procedural test
+//! field of any size, [`procedural::Mixing`], named `procedural:mixing:WxHxD[:seed=N]` where a
+//! file name is accepted. Every reader gives a
 //! [`ScalarField`]: samples x fastest, converted to `f32` (exact for 8- and 16-bit integers and
 //! `float`; 32/64-bit integers and `double` are rounded to the nearest `f32`), with per-axis
 //! spacing and origin. Orientation (NRRD space directions, NIfTI qform/sform rotations,
@@ -25,6 +27,7 @@ pub mod inr;
 pub mod metaimage;
 pub mod nifti;
 pub mod nrrd;
+pub mod procedural;
 pub mod raw;
 pub mod vtk;
 
@@ -377,9 +380,13 @@ pub fn checked_count(dims: [usize; 3], name: &str) -> Result<usize> {
 
 /// Reads a volume file, choosing the reader by extension (case-insensitive): `.nrrd`, `.nhdr`,
 /// `.mhd`, `.mha`, `.vtk`, `.nii`, `.nii.gz`, `.inr`, `.inr.gz`. Headerless `.raw` needs
-/// [`raw::read`] with its layout.
+/// [`raw::read`] with its layout. A name `procedural:…` is not a file but the procedural field
+/// it names ([`procedural::parse`]), made whole.
 pub fn read(path: &Path) -> Result<ScalarField> {
     let name = path.display().to_string();
+    if procedural::is_procedural(&name) {
+        return procedural::parse(&name)?.field();
+    }
     let lower = name.to_ascii_lowercase();
     let f = if lower.ends_with(".nrrd") || lower.ends_with(".nhdr") {
         nrrd::read(path)?
@@ -404,14 +411,17 @@ pub fn read(path: &Path) -> Result<ScalarField> {
     Ok(f)
 }
 
-/// True when `path` names a volume file [`read`] (or [`raw::read`]) handles, by extension.
+/// True when `path` names a volume file [`read`] (or [`raw::read`]) handles, by extension, or
+/// a procedural field (`procedural:…`).
 pub fn is_volume_path(path: &Path) -> bool {
-    let lower = path.display().to_string().to_ascii_lowercase();
-    [
-        ".nrrd", ".nhdr", ".mhd", ".mha", ".vtk", ".nii", ".nii.gz", ".inr", ".inr.gz", ".raw",
-    ]
-    .iter()
-    .any(|e| lower.ends_with(e))
+    let name = path.display().to_string();
+    let lower = name.to_ascii_lowercase();
+    procedural::is_procedural(&name)
+        || [
+            ".nrrd", ".nhdr", ".mhd", ".mha", ".vtk", ".nii", ".nii.gz", ".inr", ".inr.gz", ".raw",
+        ]
+        .iter()
+        .any(|e| lower.ends_with(e))
 }
 
 /// Error `"{file}: {field}: {msg}"` for a malformed header field.

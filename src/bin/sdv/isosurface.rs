@@ -66,6 +66,10 @@ impl FieldArgs {
     /// Reads the field: by its header, or with the raw layout when `--dims` is given.
     pub(crate) fn read(&self, path: &Path) -> Result<ScalarField> {
         stage(&format!("reading {}", path.display()), || match self.dims {
+            Some(_) if field::procedural::is_procedural(&path.display().to_string()) => Err(
+                Error::invalid("a procedural field takes no raw layout (--dims, --type)")
+                    .in_file(path.display()),
+            ),
             Some(dims) => {
                 let scalar = self.scalar.ok_or_else(|| {
                     Error::invalid(format!("{}: --dims needs --type", path.display()))

@@ -21,6 +21,7 @@ mod compare;
 mod decode;
 mod demo;
 mod encode;
+mod field;
 mod info;
 mod isosurface;
 mod progressive;
@@ -56,6 +57,9 @@ enum Command {
     Info(info::InfoArgs),
     /// Marching cubes of a scalar volume at --iso: the reference surface for `sdv compare`.
     Isosurface(isosurface::IsosurfaceArgs),
+    /// A field's own samples (all, or those in a --box) as NRRD float32; the field may be
+    /// procedural (procedural:mixing:WxHxD[:seed=N]).
+    Field(field::FieldCmdArgs),
     /// The main job on the built-in bunny: encode it, decode prefixes, measure each.
     Demo(demo::DemoArgs),
     /// A slice of the distance volume as EXR (float32 channel Y) or PNG (colour map, contour).
@@ -86,6 +90,7 @@ fn run(command: Command) -> Result<()> {
         Command::Compare(a) => compare::run(a),
         Command::Info(a) => info::run(a),
         Command::Isosurface(a) => isosurface::run(a),
+        Command::Field(a) => field::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Slice(a) => slice::run(a),
         Command::Render(a) => render::run(a),
