@@ -20,57 +20,75 @@ use rayon::prelude::*;
 /// The longest move of a vertex, in cells.
 pub const MAX_MOVE: f64 = 0.25;
 
-/// The Catmull-Rom weights of the samples at `−1, 0, 1, 2` for a point at `t ∈ [0, 1)`, and
-/// their derivatives in `t`.
-fn catmull_rom(t: f64) -> ([f64; 4], [f64; 4]) {
+/// The Catmull-Rom weights of the samples at `−1, 0, 1, 2` for a point at `t ∈ [0, 1)`.
+#[inline]
+fn catmull_rom(t: f64) -> [f64; 4] {
     let (t2, t3) = (t * t, t * t * t);
-    (
-        [
-            0.5 * (-t3 + 2.0 * t2 - t),
-            0.5 * (3.0 * t3 - 5.0 * t2 + 2.0),
-            0.5 * (-3.0 * t3 + 4.0 * t2 + t),
-            0.5 * (t3 - t2),
-        ],
-        [
-            0.5 * (-3.0 * t2 + 4.0 * t - 1.0),
-            0.5 * (9.0 * t2 - 10.0 * t),
-            0.5 * (-9.0 * t2 + 8.0 * t + 1.0),
-            0.5 * (3.0 * t2 - 2.0 * t),
-        ],
-    )
+    [
+        0.5 * (-t3 + 2.0 * t2 - t),
+        0.5 * (3.0 * t3 - 5.0 * t2 + 2.0),
+        0.5 * (-3.0 * t3 + 4.0 * t2 + t),
+        0.5 * (t3 - t2),
+    ]
+}
+
+/// The derivatives in `t` of [`catmull_rom`]'s weights.
+#[inline]
+fn catmull_rom_slope(t: f64) -> [f64; 4] {
+    let t2 = t * t;
+    [
+        0.5 * (-3.0 * t2 + 4.0 * t - 1.0),
+        0.5 * (9.0 * t2 - 10.0 * t),
+        0.5 * (-9.0 * t2 + 8.0 * t + 1.0),
+        0.5 * (3.0 * t2 - 2.0 * t),
+    ]
+}
+
+/// `x.floor()` for the `x` a stencil can use (`None` outside `[1, dims − 2)`, NaN included),
+/// by integer conversion: the same value, without the library call `floor` is on x86-64's
+/// baseline.
+#[inline]
+fn floor_within(x: f64, n: usize) -> Option<usize> {
+    // Truncation is the floor for x >= 0; below 1 nothing is in range anyway.
+    let f = x as i64;
+    (x >= 1.0 && f >= 1 && (f as usize) + 2 < n).then_some(f as usize)
 }
 
 /// The interpolant's samples around `p` (grid coordinates, in samples): the index of the
-/// first of the 4×4×4 samples, and per axis the Catmull-Rom weights and their derivatives;
-/// `None` where the samples are not all inside the grid.
+/// first of the 4×4×4 samples, and per axis the position within the cell; `None` where the
+/// samples are not all inside the grid.
 struct Stencil {
     first: usize,
-    w: [[f64; 4]; 3],
-    dw: [[f64; 4]; 3],
+    t: [f64; 3],
 }
 
 impl Stencil {
+    #[inline]
     fn at(vol: &Volume<f32>, p: [f64; 3]) -> Option<Stencil> {
         let [nx, ny, _] = vol.grid.dims;
         let mut corner = [0usize; 3];
-        let (mut w, mut dw) = ([[0.0; 4]; 3], [[0.0; 4]; 3]);
+        let mut t = [0.0; 3];
         for a in 0..3 {
-            let f = p[a].floor();
-            if !(f >= 1.0 && f + 2.0 < vol.grid.dims[a] as f64) {
-                return None;
-            }
-            corner[a] = f as usize - 1;
-            (w[a], dw[a]) = catmull_rom(p[a] - f);
+            let f = floor_within(p[a], vol.grid.dims[a])?;
+            corner[a] = f - 1;
+            t[a] = p[a] - f as f64;
         }
         let first = corner[0] + nx * (corner[1] + ny * corner[2]);
-        Some(Stencil { first, w, dw })
+        Some(Stencil { first, t })
+    }
+
+    /// The Catmull-Rom weights along each axis.
+    #[inline]
+    fn weights(&self) -> [[f64; 4]; 3] {
+        self.t.map(catmull_rom)
     }
 
     /// The four samples of row `j` in plane `k` of the stencil.
-    fn row<'a>(&self, vol: &'a Volume<f32>, j: usize, k: usize) -> &'a [f32] {
+    #[inline]
+    fn row<'a>(&self, vol: &'a Volume<f32>, j: usize, k: usize) -> &'a [f32; 4] {
         let [nx, ny, _] = vol.grid.dims;
         let at = self.first + nx * (j + ny * k);
-        &vol.data[at..at + 4]
+        vol.data[at..at + 4].try_into().expect("four samples")
     }
 }
 
@@ -78,19 +96,22 @@ impl Stencil {
 /// `None` where its 4×4×4 samples are not all inside the grid, or it is not finite.
 fn tricubic(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
     let st = Stencil::at(vol, p)?;
-    let (w, dw) = (st.w, st.dw);
+    let (w, dw) = (st.weights(), st.t.map(catmull_rom_slope));
     // Separably: along x for each of the 16 rows, then y, then z. Per z-plane: the value,
     // d/dx and d/dy after the x and y passes.
-    let mut largest = 0f64;
+    // The largest |sample|, per row position (the maximum of a set, in any order: a chain
+    // of maxima through all 64 would be the interpolant's slowest part).
+    let mut largest = [0f32; 4];
     let mut planes = [[0.0f64; 3]; 4];
     for (k, plane) in planes.iter_mut().enumerate() {
         for j in 0..4 {
             let (mut v, mut dv) = (0.0, 0.0);
-            for (i, &s) in st.row(vol, j, k).iter().enumerate() {
+            let row = st.row(vol, j, k);
+            for (i, &s) in row.iter().enumerate() {
+                largest[i] = largest[i].max(s.abs());
                 let s = s as f64;
                 v += w[0][i] * s;
                 dv += dw[0][i] * s;
-                largest = largest.max(s.abs());
             }
             plane[0] += w[1][j] * v;
             plane[1] += w[1][j] * dv;
@@ -105,6 +126,7 @@ fn tricubic(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
         g[2] += dw[2][k] * plane[0];
     }
     let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    let largest = largest[0].max(largest[1]).max(largest[2].max(largest[3])) as f64;
     // A gradient that is rounding noise of the samples gives no normal.
     (f.is_finite() && n.is_finite() && n > 1e-6 * largest).then_some((f, g))
 }
@@ -112,13 +134,14 @@ fn tricubic(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
 /// The tricubic interpolant's value alone at `p` (as [`tricubic`], without the gradient).
 fn value(vol: &Volume<f32>, p: [f64; 3]) -> Option<f64> {
     let st = Stencil::at(vol, p)?;
-    let w = st.w;
+    let w = st.weights();
     let mut f = 0.0;
     for k in 0..4 {
         let mut plane = 0.0;
         for j in 0..4 {
-            let row = st.row(vol, j, k);
-            let v: f64 = (0..4).map(|i| w[0][i] * row[i] as f64).sum();
+            let r = st.row(vol, j, k).map(f64::from);
+            // The row's sum left to right, as `Iterator::sum` (from −0.0, which adds nothing).
+            let v = w[0][0] * r[0] + w[0][1] * r[1] + w[0][2] * r[2] + w[0][3] * r[3];
             plane += w[1][j] * v;
         }
         f += w[2][k] * plane;
@@ -132,16 +155,21 @@ pub fn compensate(mesh: &mut Mesh, vol: &Volume<f32>, iso: f32) {
     let g = vol.grid;
     let iso = iso as f64;
     let to_grid = |v: [f32; 3]| [0, 1, 2].map(|a| (v[a] as f64 - g.origin[a]) / g.h);
-    let positions = &mesh.positions;
-    // Per vertex, the unit normal and the gradient's length there (NaN: none).
-    let normals: Vec<[f32; 4]> = positions
+    // Per vertex, its grid coordinates, the unit normal and the gradient's length there
+    // (NaN: none).
+    let at: Vec<([f64; 3], [f32; 4])> = mesh
+        .positions
         .par_iter()
-        .map(|&v| match tricubic(vol, to_grid(v)) {
-            Some((_, g)) => {
-                let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-                [g[0] / n, g[1] / n, g[2] / n, n].map(|c| c as f32)
-            }
-            None => [f32::NAN; 4],
+        .map(|&v| {
+            let p = to_grid(v);
+            let normal = match tricubic(vol, p) {
+                Some((_, g)) => {
+                    let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+                    [g[0] / n, g[1] / n, g[2] / n, n].map(|c| c as f32)
+                }
+                None => [f32::NAN; 4],
+            };
+            (p, normal)
         })
         .collect();
     // Per triangle, the distance at each edge's midpoint, in cells: the interpolant's value
@@ -155,19 +183,19 @@ pub fn compensate(mesh: &mut Mesh, vol: &Volume<f32>, iso: f32) {
         .map(|t| {
             [0, 1, 2].map(|e| {
                 let (a, b) = (t[e] as usize, t[(e + 1) % 3] as usize);
-                let slope = 0.5 * (normals[a][3] as f64 + normals[b][3] as f64);
+                let ((pa, na), (pb, nb)) = (&at[a], &at[b]);
+                let slope = 0.5 * (na[3] as f64 + nb[3] as f64);
                 if a >= b || slope.is_nan() {
                     return f32::NAN;
                 }
-                let (pa, pb) = (to_grid(positions[a]), to_grid(positions[b]));
                 let m = [0, 1, 2].map(|k| 0.5 * (pa[k] + pb[k]));
                 // Beyond a cell the first-order distance means little; it is capped there.
                 value(vol, m).map_or(f32::NAN, |f| ((f - iso) / slope).clamp(-1.0, 1.0) as f32)
             })
         })
         .collect();
-    let mut sum = vec![0.0f64; positions.len()];
-    let mut count = vec![0u32; positions.len()];
+    let mut sum = vec![0.0f64; at.len()];
+    let mut count = vec![0u32; at.len()];
     for (t, d) in mesh.triangles.iter().zip(&midpoints) {
         for (e, &d) in d.iter().enumerate().filter(|(_, d)| !d.is_nan()) {
             for v in [t[e], t[(e + 1) % 3]] {
@@ -178,13 +206,12 @@ pub fn compensate(mesh: &mut Mesh, vol: &Volume<f32>, iso: f32) {
     }
     mesh.positions
         .par_iter_mut()
-        .zip(normals.par_iter())
+        .zip(at.par_iter())
         .zip(sum.par_iter().zip(&count))
-        .for_each(|((v, n), (&s, &c))| {
+        .for_each(|((v, (p, n)), (&s, &c))| {
             if c == 0 || n[3].is_nan() {
                 return;
             }
-            let p = to_grid(*v);
             let step = (-s / c as f64).clamp(-MAX_MOVE, MAX_MOVE);
             for a in 0..3 {
                 v[a] = (g.origin[a] + (p[a] + step * n[a] as f64) * g.h) as f32;
