@@ -162,10 +162,16 @@ fn hashes(bytes: &[u8]) -> (Value, Value) {
         .collect();
     let have = d.payload_present();
     let mut cuts: Vec<usize> = vec![have / 3, have / 2, have.saturating_sub(1)];
+    // Bytes past the last listed pass (a budget cut inside a pass, or P = 0): no pass hash
+    // describes their maximal decoding, so the whole payload present is one of the prefixes.
+    let listed = d.passes().last().map_or(0, |p| p.end as usize);
+    if have > listed {
+        cuts.push(have);
+    }
     cuts.dedup();
     let prefixes: Vec<Value> = cuts
         .into_iter()
-        .filter(|&n| n < have)
+        .filter(|&n| n < have || n > listed)
         .map(|n| {
             json!({"bytes": n,
             "sha256": decoded_hash(bytes, Budget::Bytes(d.payload_offset() + n)).unwrap()})
@@ -182,7 +188,8 @@ fn valid() -> Vec<(&'static str, &'static str, Vec<u8>)> {
     };
     add(
         "sphere.sdv",
-        "sphere r 5 in 16^3, default steps (6), surface weighting, arithmetic",
+        "sphere r 5 in 16^3, default steps (9, the most that leave a low-pass block of 2 samples \
+         a side), surface weighting, arithmetic",
         field([16, 16, 16], sphere([7.5, 7.2, 7.9], 5.0)),
         opts(None),
     );
@@ -302,6 +309,16 @@ fn valid() -> Vec<(&'static str, &'static str, Vec<u8>)> {
             ..opts(None)
         },
     );
+    add(
+        "quant_round.sdv",
+        "sphere r 3.5 in 12^3, quant_step 0.4 with cell 1: the binary64 quotient 1 / 0.4 is 2.5 \
+         exactly, so s = 3 (13.6a), while the exact ratio of the two stored numbers is below 2.5",
+        field([12, 12, 12], sphere([5.3, 5.6, 5.1], 3.5)),
+        EncodeOptions {
+            quant: 0.4,
+            ..opts(None)
+        },
+    );
     let mesh = octahedron(4.0, 1.3);
     let mo = EncodeOptions {
         sizing: Sizing::Resolution(15),
@@ -317,7 +334,11 @@ fn valid() -> Vec<(&'static str, &'static str, Vec<u8>)> {
 }
 
 /// Must-accept edge cases derived from `base`.
-fn accept(base: &[u8], sphere_vol: &Volume<f32>) -> Vec<(&'static str, &'static str, Vec<u8>)> {
+fn accept(
+    base: &[u8],
+    torus: &[u8],
+    sphere_vol: &Volume<f32>,
+) -> Vec<(&'static str, &'static str, Vec<u8>)> {
     let mut v = Vec::new();
     // no passes: a budget of exactly the headers
     let o = opts(None);
@@ -334,7 +355,8 @@ fn accept(base: &[u8], sphere_vol: &Volume<f32>) -> Vec<(&'static str, &'static 
     .0;
     v.push((
         "no_passes.sdv",
-        "empty PASS and DATA: decodes to zero",
+        "a file budget equal to the complete file's headers: the shorter PASS leaves room for \
+         48 payload bytes, so PASS lists 8 passes (zero_passes.sdv has P = 0)",
         none,
     ));
     let cut = encode_volume(
@@ -370,6 +392,61 @@ fn accept(base: &[u8], sphere_vol: &Volume<f32>) -> Vec<(&'static str, &'static 
         "version 1.2: HEAD of 72 bytes, flag bit 8, up value 7 (not recorded), non-zero \
          reserved HEAD bytes",
         join(&c),
+    ));
+    // P = 0: a budget of exactly the headers with an empty pass index, and one 2 bytes more
+    // (the first pass of the sphere ends at byte 3, so PASS stays empty).
+    let mut c = split(&full);
+    let p = find(&c, b"PASS");
+    c[p].1.clear();
+    let last = c.len() - 1;
+    c[last].1.clear();
+    let bare = join(&c).len();
+    for (name, what, extra) in [
+        (
+            "zero_passes.sdv",
+            "encoder stopped at a budget of exactly the headers with an empty PASS: P = 0 and \
+             an empty DATA, decodes to zero",
+            0,
+        ),
+        (
+            "zero_passes_cut.sdv",
+            "encoder stopped 2 payload bytes into the first pass: P = 0, and a maximal \
+             decoding reads those 2 bytes (section 7)",
+            2,
+        ),
+    ] {
+        let b = encode_volume(
+            sphere_vol,
+            &EncodeOptions {
+                max_bytes: Some(bare + extra),
+                ..opts(None)
+            },
+        )
+        .unwrap()
+        .0;
+        v.push((name, what, b));
+    }
+    let mut c = split(base);
+    c.insert(1, (*b"mETA", vec![0xFF, 0xFE, b'x']));
+    v.push((
+        "ancillary_case.sdv",
+        "an ancillary chunk mETA holding bytes that are not UTF-8: tags match byte for byte, so \
+         it is not meta and is skipped",
+        join(&c),
+    ));
+    let mut c = split(base);
+    let h = find(&c, b"HEAD");
+    c[h].1[1] = 2;
+    v.push((
+        "minor_plus_one_short.sdv",
+        "version 1.2 with a HEAD of 64 bytes, the shortest any minor may have",
+        join(&c),
+    ));
+    let torus_len = split(torus).last().unwrap().1.len();
+    v.push((
+        "truncated_raw.sdv",
+        "the raw+deflate torus cut in the middle of DATA (13.10: the bits of a partial stream)",
+        torus[..torus.len() - 4 - torus_len / 2].to_vec(),
     ));
     let data_len = split(base).last().unwrap().1.len();
     let t = base.len() - 4 - data_len / 2;
@@ -617,6 +694,160 @@ fn fail(base: &[u8]) -> Vec<(&'static str, &'static str, &'static str, Vec<u8>)>
         "HEAD length 2^25: a malformed length, not truncation",
         b,
     ));
+    v.extend(fail_order(base));
+    v
+}
+
+/// Must-fail files that pin the order of checks (spec §11.1): several faults, or a fault where
+/// two rules could apply.
+fn fail_order(base: &[u8]) -> Vec<(&'static str, &'static str, &'static str, Vec<u8>)> {
+    let mut v = Vec::new();
+    let major2 = edit(base, b"HEAD", |d| d[0] = 2);
+    v.push((
+        "xmajor_short.sdv",
+        "NotSupported",
+        "ends inside HEAD after its first data byte, version_major 2: the major is judged on \
+         the first byte (step 5), before truncation",
+        major2[..8 + 8 + 1].to_vec(),
+    ));
+    v.push((
+        "xshort_head.sdv",
+        "Invalid",
+        "ends inside HEAD after version_major 1 and the minor byte",
+        base[..8 + 8 + 2].to_vec(),
+    ));
+    let mut b = major2.clone();
+    b[8..12].copy_from_slice(&(1u32 << 25).to_le_bytes());
+    v.push((
+        "xmajor_huge_head.sdv",
+        "NotSupported",
+        "version_major 2 and HEAD length 2^25: the major before the length limits",
+        b,
+    ));
+    v.push((
+        "xhead_empty.sdv",
+        "Invalid",
+        "HEAD of length 0 (the byte after its tag is the CRC's, no version)",
+        edit(base, b"HEAD", |d| d.clear()),
+    ));
+    v.push((
+        "xhead_short_minor.sdv",
+        "Invalid",
+        "HEAD of 63 bytes in a version 1.2 file: no minor allows fewer than 64",
+        edit(base, b"HEAD", |d| {
+            d[1] = 2;
+            d.truncate(63);
+        }),
+    ));
+    let mut c = split(base);
+    let last = c.len() - 1;
+    c[last].0 = *b"DaTA";
+    v.push((
+        "xtag_case.sdv",
+        "NotSupported",
+        "DATA's tag written DaTA: tags match byte for byte, so an unknown critical chunk",
+        join(&c),
+    ));
+    let mut c = split(base);
+    let m = c[find(&c, b"meta")].clone();
+    c.insert(find(&c, b"meta"), m);
+    v.push(("xmeta_twice.sdv", "Invalid", "meta twice", join(&c)));
+    let crc_bad = |mut b: Vec<u8>| {
+        b[8 + 8 + 64] ^= 0x10; // HEAD's CRC
+        b
+    };
+    v.push((
+        "xmajor_crc.sdv",
+        "NotSupported",
+        "version_major 2 and a wrong HEAD CRC: the major before the CRC",
+        crc_bad(major2.clone()),
+    ));
+    v.push((
+        "xflags_crc.sdv",
+        "Invalid",
+        "critical flag bit 0 and a wrong HEAD CRC: the CRC before the fields",
+        crc_bad(edit(base, b"HEAD", |d| d[2] = 1)),
+    ));
+    v.push((
+        "xflags_reserved.sdv",
+        "Invalid",
+        "critical flag bit 0 and a non-zero reserved byte in a 1.0 file: reserved bytes first",
+        edit(base, b"HEAD", |d| {
+            d[2] = 1;
+            d[62] = 1;
+        }),
+    ));
+    let huge = |d: &mut Vec<u8>| {
+        d[4..8].copy_from_slice(&65536u32.to_le_bytes());
+        d[8..12].copy_from_slice(&65536u32.to_le_bytes());
+    };
+    v.push((
+        "xflags_dims.sdv",
+        "NotSupported",
+        "critical flag bit 0 and dims over 2^31 samples: flags before dims",
+        edit(base, b"HEAD", |d| {
+            huge(d);
+            d[2] = 1;
+        }),
+    ));
+    v.push((
+        "xdims_entropy.sdv",
+        "TooLarge",
+        "dims over 2^31 samples and entropy 2: dims before entropy",
+        edit(base, b"HEAD", |d| {
+            huge(d);
+            d[57] = 2;
+        }),
+    ));
+    v.push((
+        "xentropy_steps.sdv",
+        "NotSupported",
+        "entropy 2 and steps 13 (too many for 16^3): entropy before steps",
+        edit(base, b"HEAD", |d| {
+            d[56] = 13;
+            d[57] = 2;
+        }),
+    ));
+    let mut b = {
+        let mut c = split(base);
+        c.insert(3, (*b"QUUX", vec![1, 2, 3]));
+        join(&c)
+    };
+    let unknown_at = 8 + split(base)[..3]
+        .iter()
+        .map(|(_, d)| 12 + d.len())
+        .sum::<usize>();
+    v.push((
+        "xcritical_short.sdv",
+        "NotSupported",
+        "ends inside an unknown critical chunk: its tag is judged before truncation",
+        b[..unknown_at + 9].to_vec(),
+    ));
+    b[unknown_at + 8 + 3] ^= 1; // QUUX's CRC
+    v.push((
+        "xcritical_crc.sdv",
+        "NotSupported",
+        "an unknown critical chunk with a wrong CRC: its tag before its CRC",
+        b,
+    ));
+    let mut b = base.to_vec();
+    b.extend(chunk(b"QUUX", &[1, 2, 3]));
+    v.push((
+        "xcritical_after_data.sdv",
+        "Invalid",
+        "an unknown critical chunk after DATA: bytes after DATA, not a chunk",
+        b,
+    ));
+    let mut c = split(base);
+    let mut h = c[find(&c, b"HEAD")].clone();
+    h.1[0] = 2;
+    c.insert(2, h);
+    v.push((
+        "xhead_twice_major.sdv",
+        "Invalid",
+        "a second HEAD, version_major 2, after BAND: the order before the major",
+        join(&c),
+    ));
     v
 }
 
@@ -626,8 +857,12 @@ pub fn generate(dir: &Path) -> std::io::Result<()> {
     let sphere_vol = field([16, 16, 16], sphere([7.5, 7.2, 7.9], 5.0));
     let valid = valid();
     let base = valid[0].2.clone();
+    let torus = valid[1].2.clone();
     let mut entries = Vec::new();
-    for (class, list) in [("valid", valid), ("accept", accept(&base, &sphere_vol))] {
+    for (class, list) in [
+        ("valid", valid),
+        ("accept", accept(&base, &torus, &sphere_vol)),
+    ] {
         for (name, what, bytes) in list {
             let (passes, prefixes) = hashes(&bytes);
             let d = Decoder::open(&bytes).unwrap();
@@ -660,9 +895,12 @@ pub fn generate(dir: &Path) -> std::io::Result<()> {
                  full inverse transform, before multiplying by quant_step, as little-endian int32, \
                  x fastest (dims[0]*dims[1]*dims[2]*4 bytes)",
         "pass_hashes": "entry k: the hash after decoding the first k passes (k = 0 .. passes)",
-        "prefix_hashes": "the hash after decoding the first `bytes` payload bytes (section 13.11)",
-        "level_hashes": "entry l-1: the hash of the complete decoding at level l = 1 .. steps/3 \
-                         (section 12.2: the block e_3l after undoing steps S-1 .. 3l)",
+        "prefix_hashes": "the hash of the maximal decoding of the first `bytes` payload bytes \
+                          (section 13.11); the whole payload present is listed when it extends \
+                          past the last listed pass",
+        "level_hashes": "entry l-1: the hash at level l = 1 .. steps/3 (section 12.2: the block \
+                         e_3l after undoing steps S-1 .. 3l) of the maximal decoding of all the \
+                         payload bytes present (section 14.2)",
         "expect": "ok, or the error class a reader must report (section 11)",
         "generator": "cargo run --release --example make_conformance",
         "vectors": entries,

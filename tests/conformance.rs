@@ -45,7 +45,7 @@ fn read(bytes: &[u8]) -> libsdv::Result<String> {
 fn rust_decoder_matches_the_manifest() {
     let m = manifest();
     let list = m["vectors"].as_array().unwrap();
-    assert!(list.len() >= 40, "only {} vectors", list.len());
+    assert!(list.len() >= 70, "only {} vectors", list.len());
     let mut failures = Vec::new();
     for v in list {
         let name = v["file"].as_str().unwrap();
@@ -147,9 +147,38 @@ fn every_vector_class_is_present() {
         "xband.sdv",
         "xband_weight.sdv",
         "xpass_decrease.sdv",
+        // issue 24's spec gaps (spec §4.2, §4.3, §5, §8.1, §10, §11.1, §13.6a, §13.10)
+        "zero_passes.sdv",
+        "zero_passes_cut.sdv",
+        "quant_round.sdv",
+        "truncated_raw.sdv",
+        "ancillary_case.sdv",
+        "minor_plus_one_short.sdv",
+        "xtag_case.sdv",
+        "xmeta_twice.sdv",
+        "xmajor_short.sdv",
+        "xmajor_huge_head.sdv",
+        "xmajor_crc.sdv",
+        "xhead_empty.sdv",
+        "xhead_short_minor.sdv",
+        "xflags_crc.sdv",
+        "xflags_reserved.sdv",
+        "xcritical_after_data.sdv",
     ] {
         assert!(names.contains(&want), "{want} missing from the manifest");
     }
+    // An empty pass index (spec §7) is among the accepted files, with and without payload.
+    let empty: Vec<u64> = m["vectors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|v| v["passes"] == 0)
+        .map(|v| v["bytes"].as_u64().unwrap())
+        .collect();
+    assert!(
+        empty.len() >= 2 && empty[0] != empty[1],
+        "P = 0 vectors: {empty:?}"
+    );
     for n in &names {
         let len = std::fs::metadata(vectors().join(n)).unwrap().len();
         assert!(len < 8192, "{n} is {len} bytes");
@@ -300,12 +329,17 @@ fn reference_decoder_agrees_on_corrupted_vectors() {
             }
             // a cut anywhere
             1 => b.truncate(rnd(b.len())),
-            // corrupt payload bytes with DATA's CRC cut off, so that the coder sees them
+            // corrupt payload bytes with DATA's CRC cut off, so that the coder sees them; a
+            // raw+deflate payload is cut instead, inside DATA: what a corrupt deflate stream
+            // yields past its first corrupt element is not specified (spec §13.10), what a
+            // partial one yields is
             _ => {
                 let d = Decoder::open(&b).unwrap();
                 let (off, have) = (d.payload_offset(), d.payload_present());
                 b.truncate(off + have);
-                if have > 0 {
+                if d.header().entropy == 1 {
+                    b.truncate(off + rnd(have + 1));
+                } else if have > 0 {
                     for _ in 0..1 + rnd(3) {
                         let i = off + rnd(have);
                         b[i] ^= 1 << rnd(8);

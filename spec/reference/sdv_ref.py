@@ -104,11 +104,18 @@ def parse(buf):
             if name == "DATA" and seen != ["HEAD", "BAND", "PASS"]:
                 raise invalid(f"DATA at {pos} out of order")
         # lengths (4.1, 5-7), checked before reading the data
+        # section 11.1: a duplicated meta is judged with the order, before its length
+        if name == "meta" and meta is not None:
+            raise invalid("meta: duplicated")
         if name == "HEAD":
+            # only bytes inside the chunk's data are HEAD fields (11.1, step 5)
             if length >= 1 and dstart < len(buf) and buf[dstart] != 1:
                 raise SdvError("NotSupported", f"HEAD: version_major {buf[dstart]}")
             if length < 64 or length > 4096:
                 raise invalid(f"HEAD: length {length}")
+            if length >= 2 and dstart + 1 < len(buf) and buf[dstart + 1] <= KNOWN_MINOR \
+                    and length != 64:
+                raise invalid(f"HEAD: length {length} in a 1.{buf[dstart + 1]} file")
         elif name == "BAND":
             want = head["steps"] + 1
             if length != want:
@@ -124,15 +131,15 @@ def parse(buf):
             payload = buf[dstart : dstart + have]
             crc_end = dstart + length + 4
             truncated = len(buf) < crc_end
+            for p in passes:
+                if p[2] > length:
+                    raise invalid(f"PASS: end {p[2]} beyond DATA length {length}")
             if not truncated:
                 (crc,) = struct.unpack_from("<I", buf, dstart + length)
                 if crc != zlib.crc32(tag + payload):
                     raise invalid("DATA: CRC mismatch")
                 if len(buf) > crc_end:
                     raise invalid(f"{len(buf) - crc_end} bytes after DATA")
-            for p in passes:
-                if p[2] > length:
-                    raise invalid(f"PASS: end {p[2]} beyond DATA length {length}")
             out.update(
                 head=head,
                 band=band,
@@ -160,8 +167,6 @@ def parse(buf):
             passes = parse_pass(data, head)
             seen.append(name)
         elif name == "meta":
-            if meta is not None:
-                raise invalid("meta: duplicated")
             try:
                 meta = data.decode("utf-8")
             except UnicodeDecodeError:
@@ -185,8 +190,7 @@ def parse_head(d):
     # Section 5: byte 61 is reserved in 1.0 and the up axis from 1.1 on; 62-63 are reserved.
     up = d[61]
     reserved = d[61:64] if minor == 0 else d[62:64]
-    if flags & 0xFF:
-        raise SdvError("NotSupported", f"HEAD: critical flags {flags & 0xFF:#x}")
+    # section 11.1, step 8: reserved bytes and up, then the fields in the order of the table
     if minor <= KNOWN_MINOR and any(reserved):
         raise invalid(f"HEAD: reserved bytes not zero in a 1.{minor} file")
     if minor == 0:
@@ -195,6 +199,8 @@ def parse_head(d):
         if minor <= KNOWN_MINOR:
             raise invalid(f"HEAD: up axis {up} is not defined")
         up = 0  # a value a newer minor may define: not recorded
+    if flags & 0xFF:
+        raise SdvError("NotSupported", f"HEAD: critical flags {flags & 0xFF:#x}")
     if min(dims) < 1:
         raise invalid(f"HEAD: dims {dims}")
     if dims[0] * dims[1] * dims[2] > 1 << 31:
@@ -321,7 +327,8 @@ class RawDecoder:
 
     def __init__(self, payload):
         # Inflate byte by byte, so that a corrupt stream still yields the bits inflated
-        # before the error (those decisions are determined; the rest are not).
+        # before the byte where the error is found: the least section 13.10 asks (those
+        # decisions are determined; the rest are not).
         z = zlib.decompressobj(-15)
         out = bytearray()
         for i in range(len(payload)):

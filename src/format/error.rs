@@ -85,7 +85,7 @@ pub enum FormatError {
     /// before its data is read. `minor` is the file's minor version (HEAD; 0 elsewhere), `steps`
     /// and `top_plane` HEAD's (BAND and PASS; 0 before HEAD is read).
     #[error("{tag} chunk at byte {at}: data length {len}, but the chunk allows {allowed} bytes ({}spec §{})",
-        length_context(*tag, *minor, *steps, *top_plane), length_section(*tag))]
+        length_context(*tag, *allowed, *minor, *steps, *top_plane), length_section(*tag))]
     ChunkLength {
         /// The chunk's tag.
         tag: ChunkTag,
@@ -222,8 +222,13 @@ fn order_text(tag: ChunkTag, problem: Order) -> String {
     }
 }
 
-fn length_context(tag: ChunkTag, minor: u8, steps: u8, top_plane: u8) -> String {
+fn length_context(tag: ChunkTag, allowed: Lengths, minor: u8, steps: u8, top_plane: u8) -> String {
     match &tag.0 {
+        // A range for a minor this reader knows: the file ends before the minor byte, or the
+        // length is one no version allows (spec §5).
+        b"HEAD" if matches!(allowed, Lengths::Range { .. }) && minor <= super::VERSION_MINOR => {
+            "any version; ".into()
+        }
         b"HEAD" => format!("version 1.{minor}; "),
         b"BAND" => format!(
             "steps = {steps} needs {} weights, one per step and the low-pass block; ",

@@ -245,11 +245,23 @@ fn admit(st: &State, tag: ChunkTag, len: u32, present: &[u8], at: usize) -> Resu
             if st.header.is_some() {
                 return Err(order(tag, at, Order::Duplicate));
             }
-            if let Some(&major) = present.first() {
-                header::check_version(major, present.get(1).copied())?;
+            // Only bytes inside the chunk's data are HEAD fields: with a length below 2 the
+            // bytes after the tag belong to the CRC, and are no version (spec §11.1, step 5).
+            let major = present.first().copied().filter(|_| len >= 1);
+            let minor_byte = present.get(1).copied().filter(|_| len >= 2);
+            if let Some(major) = major {
+                header::check_version(major, minor_byte)?;
             }
-            match present.get(1) {
-                Some(&m) if !header::head_len_ok(m, len as usize) => {
+            match minor_byte {
+                None if !(HEAD_LEN..=header::HEAD_MAX_LEN).contains(&(len as usize)) => {
+                    // Too short or too long for every minor version (§5): malformed, whatever
+                    // the minor byte the file may not hold.
+                    Some(Lengths::Range {
+                        min: HEAD_LEN,
+                        max: header::HEAD_MAX_LEN,
+                    })
+                }
+                Some(m) if !header::head_len_ok(m, len as usize) => {
                     minor = m;
                     Some(if header::newer_minor(m) {
                         Lengths::Range {

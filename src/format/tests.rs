@@ -773,3 +773,61 @@ fn informational_enumerations_keep_every_byte() {
     assert_eq!(sample_header().sign(), SignMethod::Winding);
     assert_eq!(sample_header().threshold(), ThresholdMethod::Distance);
 }
+
+#[test]
+fn head_version_is_read_only_inside_the_chunk() {
+    // A zero-length HEAD has no version byte: the byte after its tag is the CRC's (spec §11.1,
+    // step 5), so the file is Invalid for its length, not NotSupported for a "major" read there.
+    let mut c = chunks(&sample());
+    c[0].1.clear();
+    let b = build(&c);
+    assert_ne!(
+        b[16], VERSION_MAJOR,
+        "the test needs a CRC byte that is no major version"
+    );
+    assert_eq!(
+        format_error(&b),
+        FormatError::ChunkLength {
+            tag: HEAD,
+            at: 8,
+            len: 0,
+            allowed: Lengths::Range {
+                min: HEAD_LEN,
+                max: header::HEAD_MAX_LEN
+            },
+            minor: 0,
+            steps: 0,
+            top_plane: 0
+        }
+    );
+    assert!(read(&b).unwrap_err().to_string().contains("any version"));
+    // One byte of HEAD data is a major version; another major is NotSupported (§10), and a
+    // major 1 with a 1-byte HEAD is Invalid for its length.
+    for (major, class) in [
+        (2, crate::error::Class::NotSupported),
+        (1, crate::error::Class::Invalid),
+    ] {
+        let mut c = chunks(&sample());
+        c[0].1.truncate(1);
+        c[0].1[0] = major;
+        assert_eq!(
+            read(&build(&c)).unwrap_err().class(),
+            class,
+            "major {major}"
+        );
+    }
+    // A newer minor's HEAD is at least 64 bytes too (§5).
+    let mut c = chunks(&sample());
+    c[0].1[1] = VERSION_MINOR + 1;
+    c[0].1.truncate(HEAD_LEN - 1);
+    let FormatError::ChunkLength { allowed, .. } = format_error(&build(&c)) else {
+        panic!()
+    };
+    assert_eq!(
+        allowed,
+        Lengths::Range {
+            min: HEAD_LEN,
+            max: header::HEAD_MAX_LEN
+        }
+    );
+}
