@@ -38,6 +38,85 @@ pub struct EncodeOptions {
     /// The up direction of the input's coordinates, recorded in HEAD (spec/SDV.md §5); a file
     /// that records one is version 1.1, one that does not 1.0.
     pub up: Option<UpAxis>,
+    /// How deep the file goes: to the floor of its grid (the default) or every bit plane.
+    pub depth: Depth,
+}
+
+/// Where a file ends (DESIGN.md "Depth"): every bit plane, or the first pass after which the
+/// surface no longer improves measurably against its reference.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Depth {
+    /// Every bit plane down to the quantisation step: the whole coding.
+    Full,
+    /// The shortest whole-pass prefix whose decoded surface is within `tolerance_db` of the
+    /// full-depth file's PSNR, both measured by the encoder against the reference surface (the
+    /// input mesh, a field's isosurface, or a volume's own zero set) with
+    /// [`FLOOR_SAMPLES`] samples. The passes after it only move the surface about the grid's
+    /// floor (marching cubes on cells of this width cannot show what they add).
+    Floor {
+        /// The PSNR the file may give up against full depth, in dB.
+        tolerance_db: f64,
+    },
+}
+
+/// The default [`Depth::Floor`] tolerance: 0.1 dB. Issue 25 allows 0.2 dB against full depth
+/// as any other measurement sees it; the encoder's own difference of two PSNRs with
+/// [`FLOOR_SAMPLES`] samples spreads by up to 0.03 dB (standard deviation over sample seeds,
+/// the largest on the shared meshes: bench/results/floor.md), so 0.1 dB leaves three of those
+/// to the allowance.
+pub const FLOOR_TOLERANCE_DB: f64 = 0.1;
+
+/// Samples per surface of the encoder's own measurement for [`Depth::Floor`] (as `--psnr`).
+pub const FLOOR_SAMPLES: usize = 200_000;
+
+impl Default for Depth {
+    fn default() -> Self {
+        Depth::Floor {
+            tolerance_db: FLOOR_TOLERANCE_DB,
+        }
+    }
+}
+
+/// The samples of `v` at either end of a grid edge that crosses `iso`, in a fixed order: the
+/// samples that place the marching-cubes surface.
+fn near_surface(v: &Volume<f32>, iso: f32) -> Vec<usize> {
+    let [nx, ny, nz] = v.grid.dims;
+    let stride = [1, nx, nx * ny];
+    let mut near = vec![false; v.data.len()];
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let a = i + nx * (j + ny * k);
+                for (axis, &s) in stride.iter().enumerate() {
+                    if [i, j, k][axis] + 1 < v.grid.dims[axis]
+                        && (v.data[a] < iso) != (v.data[a + s] < iso)
+                    {
+                        near[a] = true;
+                        near[a + s] = true;
+                    }
+                }
+            }
+        }
+    }
+    (0..near.len()).filter(|&i| near[i]).collect()
+}
+
+/// Where [`Depth::Floor`] ended a file, and what it measured.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FloorStop {
+    /// Passes the file keeps.
+    pub passes: usize,
+    /// The bit plane of the last pass kept.
+    pub plane: u8,
+    /// PSNR (dB) of the file's surface against the reference.
+    pub psnr: f64,
+    /// PSNR (dB) of the full-depth file's surface against the reference.
+    pub psnr_full: f64,
+    /// Bytes of the full-depth file.
+    pub bytes_full: usize,
+    /// True when the reference was a surface given to the encoder (the input mesh or a
+    /// field's isosurface); false when it was the volume's own zero set.
+    pub given_reference: bool,
 }
 
 /// Per-subband bit shifts that decide which subband's bits are sent first (paper VIII).
@@ -78,6 +157,7 @@ impl Default for EncodeOptions {
             steps: None,
             weighting: Weighting::Surface,
             up: None,
+            depth: Depth::default(),
         }
     }
 }
@@ -108,8 +188,11 @@ pub struct EncodeReport {
     pub bytes: usize,
     /// Time spent on quantisation, lifting and thresholding.
     pub time_transform: Duration,
-    /// Time spent coding.
+    /// Time spent coding (with [`Depth::Floor`], the measurement that ends the file too).
     pub time_coding: Duration,
+    /// Where [`Depth::Floor`] ended the file; `None` at full depth (asked for, or when no
+    /// prefix surface is measurable: the full-depth file has no surface).
+    pub floor: Option<FloorStop>,
 }
 
 /// The signed-distance volume of a mesh on a grid around it (paper IV), and the options with
@@ -170,7 +253,8 @@ pub fn encode_mesh_with(
 ) -> Result<(Vec<u8>, EncodeReport)> {
     let share = distance_share(opts.sign);
     let (vol, stats, opts) = mesh_volume_with(mesh, opts, progress.part(0.0, share))?;
-    let (bytes, mut report) = encode_volume_with(&vol, &opts, progress.part(share, 1.0))?;
+    let (bytes, mut report) =
+        encode_volume_against_with(&vol, Some(mesh), &opts, progress.part(share, 1.0))?;
     report.distance = Some(stats);
     Ok((bytes, report))
 }
@@ -184,11 +268,44 @@ pub fn encode_volume(vol: &Volume<f32>, opts: &EncodeOptions) -> Result<(Vec<u8>
 const TRANSFORM_SHARE: f64 = 0.15;
 
 /// [`encode_volume`] reporting to `progress` (transform, then coding), which can cancel it.
+/// [`Depth::Floor`] measures against the volume's own zero set.
 pub fn encode_volume_with(
     vol: &Volume<f32>,
     opts: &EncodeOptions,
     progress: Progress<'_>,
 ) -> Result<(Vec<u8>, EncodeReport)> {
+    encode_volume_against_with(vol, None, opts, progress)
+}
+
+/// [`encode_volume`] of a volume made from `reference` (a mesh, or a field's isosurface): with
+/// [`Depth::Floor`] the file ends where its surface stops improving against `reference`.
+pub fn encode_volume_against(
+    vol: &Volume<f32>,
+    reference: &Mesh,
+    opts: &EncodeOptions,
+) -> Result<(Vec<u8>, EncodeReport)> {
+    encode_volume_against_with(vol, Some(reference), opts, Progress::NONE)
+}
+
+/// The share of a volume encode's progress that coding takes when [`Depth::Floor`] measures
+/// after it (the measurement the rest, up to 0.98).
+const FLOOR_CODING_END: f64 = 0.6;
+
+/// [`encode_volume_against`] reporting to `progress`, which can cancel it; `None` for the
+/// volume's own zero set as the reference.
+pub fn encode_volume_against_with(
+    vol: &Volume<f32>,
+    reference: Option<&Mesh>,
+    opts: &EncodeOptions,
+    progress: Progress<'_>,
+) -> Result<(Vec<u8>, EncodeReport)> {
+    if let Depth::Floor { tolerance_db } = opts.depth {
+        if !(tolerance_db.is_finite() && tolerance_db >= 0.0) {
+            return Err(Error::invalid(format!(
+                "depth tolerance {tolerance_db} dB must be a finite number of dB, 0 or more"
+            )));
+        }
+    }
     let grid = vol.grid;
     if vol.data.len() != grid.checked_len()? {
         return Err(Error::invalid(
@@ -226,6 +343,10 @@ pub fn encode_volume_with(
     progress.report(Stage::Coding, TRANSFORM_SHARE)?;
 
     let t1 = Instant::now();
+    let coding_end = match opts.depth {
+        Depth::Full => 0.98,
+        Depth::Floor { .. } => FLOOR_CODING_END,
+    };
     let weights = opts.weighting.shifts(&layout);
     let full = coder::encode_with(
         &coeffs,
@@ -236,7 +357,7 @@ pub fn encode_volume_with(
             max_bytes: None,
             scale: coder::scale(grid.h, q),
         },
-        progress.part(TRANSFORM_SHARE, 0.98),
+        progress.part(TRANSFORM_SHARE, coding_end),
     )?;
     let passes_total = full.passes.len();
     let mut file = SdvFile {
@@ -275,6 +396,16 @@ pub fn encode_volume_with(
         payload: full.payload,
         meta: Some(format!("libsdv {}", env!("CARGO_PKG_VERSION"))),
     };
+    let floor = match opts.depth {
+        Depth::Full => None,
+        Depth::Floor { tolerance_db } => floor_stop(
+            &mut file,
+            vol,
+            reference,
+            tolerance_db,
+            progress.part(coding_end, 0.98),
+        )?,
+    };
     if let Some(max) = opts.max_bytes {
         fit_to_size(&mut file, max)?;
     }
@@ -293,8 +424,114 @@ pub fn encode_volume_with(
         bytes: bytes.len(),
         time_transform,
         time_coding: t1.elapsed(),
+        floor,
     };
     Ok((bytes, report))
+}
+
+/// [`Depth::Floor`]: ends the full-depth `file` after the fewest passes whose decoded surface
+/// is within `tolerance_db` of the whole file's PSNR against `reference` (or `vol`'s own zero
+/// set), both by the Metro-style metric with [`FLOOR_SAMPLES`] samples. Binary search over
+/// pass boundaries: about log2(passes) + 1 decodes, and a surface and comparison for those near
+/// the floor. Leaves `file` whole and returns `None` when the whole file decodes to no surface.
+fn floor_stop(
+    file: &mut SdvFile,
+    vol: &Volume<f32>,
+    reference: Option<&Mesh>,
+    tolerance_db: f64,
+    progress: Progress<'_>,
+) -> Result<Option<FloorStop>> {
+    use crate::metric::{compare, CompareOptions};
+    let given_reference = reference.is_some();
+    let bytes = format::write(file);
+    let dec = Decoder::open(&bytes)?;
+    let iso = dec.surface_iso(vol.grid.h);
+    let own;
+    let reference = match reference {
+        Some(m) => m,
+        None => {
+            own = crate::surface::try_extract_mesh_at(vol, iso)?;
+            &own
+        }
+    };
+    if reference.triangles.is_empty() {
+        return Ok(None);
+    }
+    let metric = CompareOptions {
+        samples: FLOOR_SAMPLES,
+        ..CompareOptions::default()
+    };
+    let n = file.passes.len();
+    // Each measurement is a step: the whole file, then about log2(n) prefixes.
+    let steps = (usize::BITS - n.leading_zeros()) as f64 + 1.0;
+    let done = std::cell::Cell::new(0.0);
+    let step = || -> Result<()> {
+        progress.report(Stage::Coding, (done.get() / steps).min(1.0))?;
+        done.set(done.get() + 1.0);
+        Ok(())
+    };
+    let surface_psnr = |v: &Volume<f32>| -> Result<Option<crate::metric::Comparison>> {
+        let m = crate::surface::try_extract_mesh_at(v, iso)?;
+        if m.triangles.is_empty() {
+            return Ok(None);
+        }
+        Ok(Some(compare(reference, &m, &metric)?))
+    };
+    step()?;
+    let whole = dec.decode(Budget::All, 0)?.volume;
+    let Some(full) = surface_psnr(&whole)? else {
+        return Ok(None);
+    };
+    if n == 0 {
+        return Ok(None);
+    }
+    let near = near_surface(&whole, iso);
+    // A prefix whose samples next to the surface are off from the whole file's by more than
+    // this (RMS, world units) is not at the floor: its surface moves about as much (the ratio
+    // of the two measured 0.85-1.2, bench/results/floor.md), half again the whole file's RMS
+    // error against the reference, which puts it about 3 dB or more below the whole file
+    // (10 log10(1 + 1.5^2) less what the two errors share: past the floor prefixes wobble by
+    // 0.2 dB, not 3). Such a prefix counts as short of the target without measuring its
+    // surface, which saves the comparisons far from the floor.
+    let far = 1.5 * full.rms * full.diagonal;
+    let psnr_at = |k: usize| -> Result<f64> {
+        step()?;
+        let v = dec.decode(Budget::Passes(k), 0)?.volume;
+        let off2 = near
+            .iter()
+            .map(|&i| (v.data[i] as f64 - whole.data[i] as f64).powi(2))
+            .sum::<f64>();
+        if off2 > far * far * near.len() as f64 {
+            return Ok(f64::NEG_INFINITY);
+        }
+        Ok(surface_psnr(&v)?.map_or(f64::NEG_INFINITY, |c| c.psnr))
+    };
+    // The first pass boundary within the tolerance (quality grows with passes until the
+    // floor; past it a prefix may measure either side of the whole file).
+    let psnr_full = full.psnr;
+    let target = psnr_full - tolerance_db;
+    let (mut lo, mut hi, mut psnr) = (1usize, n, psnr_full);
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        let p = psnr_at(mid)?;
+        if p >= target {
+            (hi, psnr) = (mid, p);
+        } else {
+            lo = mid + 1;
+        }
+    }
+    progress.report(Stage::Coding, 1.0)?;
+    let bytes_full = bytes.len();
+    file.passes.truncate(hi);
+    file.payload.truncate(file.passes[hi - 1].end as usize);
+    Ok(Some(FloorStop {
+        passes: hi,
+        plane: file.passes[hi - 1].plane,
+        psnr,
+        psnr_full,
+        bytes_full,
+        given_reference,
+    }))
 }
 
 /// Cuts `file` to at most `max` bytes: the longest payload prefix that fits beside the
@@ -868,7 +1105,9 @@ pub fn encode_volume_to_psnr_with(
         max_bytes: None,
         ..opts.clone()
     };
-    let (full, report) = encode_volume_with(vol, &full_opts, progress.part(0.0, 0.3))?;
+    // With `Depth::Floor` the search runs over the file that ends at the floor.
+    let (full, report) =
+        encode_volume_against_with(vol, Some(reference), &full_opts, progress.part(0.0, 0.3))?;
     let dec = Decoder::open(&full)?;
     let metric = CompareOptions {
         samples,
@@ -920,8 +1159,11 @@ pub fn encode_volume_to_psnr_with(
     }
     // A file of `b + 4` bytes holds the payload prefix that `Bytes(b)` of the full file decodes
     // (the cut file's DATA chunk ends with its 4-byte CRC).
+    // (A cut of the full-depth coding: the floor's file is a prefix of it, so measuring the
+    // floor again would change nothing.)
     let cut_opts = EncodeOptions {
         max_bytes: Some(b + 4),
+        depth: Depth::Full,
         ..opts.clone()
     };
     let (bytes, report) = encode_volume_with(vol, &cut_opts, progress.part(0.95, 1.0))?;

@@ -199,3 +199,49 @@ fn recorded_up_axis_renders_upright() {
     assert!(err.contains("up axis 'w'"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Issue 25: `sdv encode` says where its file ends and why; `--depth full` keeps every pass
+/// (a longer file whose first passes are the default file's).
+#[test]
+fn encode_reports_where_it_stops() {
+    let dir = scratch("depth");
+    let (floor, full) = (dir.join("floor.sdv"), dir.join("full.sdv"));
+    let enc = |out: &Path, extra: &[&str]| {
+        let out = out.to_string_lossy().into_owned();
+        let mut args = vec!["encode", "--resolution", "64", "-o", &out];
+        let input = data("footbones.ply");
+        args.push(&input);
+        args.extend_from_slice(extra);
+        let (code, stdout, err) = sdv(&args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+        stdout
+            .lines()
+            .find(|l| l.starts_with("depth "))
+            .unwrap_or_else(|| panic!("no depth line in {stdout}"))
+            .to_string()
+    };
+    let line = enc(&floor, &[]);
+    assert!(
+        line.contains("floor: stopped after pass") && line.contains("against the input"),
+        "{line}"
+    );
+    assert!(line.contains("--depth full keeps them"), "{line}");
+    let line = enc(&full, &["--depth", "full"]);
+    assert!(line.contains("full: every bit plane"), "{line}");
+    let (a, b) = (
+        std::fs::read(&floor).unwrap(),
+        std::fs::read(&full).unwrap(),
+    );
+    assert!(a.len() < b.len(), "{} {}", a.len(), b.len());
+    let (code, _, err) = sdv(&[
+        "encode",
+        &data("footbones.ply"),
+        "-o",
+        "x.sdv",
+        "--depth",
+        "deep",
+    ]);
+    assert_eq!(code, 2, "clap refuses an unknown depth: {err}");
+    assert!(err.contains("--depth"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

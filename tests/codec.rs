@@ -8,7 +8,8 @@ use libsdv::Entropy;
 use libsdv::Error;
 use libsdv::Sizing;
 use libsdv::{
-    encode_mesh, encode_mesh_with, Budget, Decoder, EncodeOptions, Reconstruction, Weighting,
+    encode_mesh, encode_mesh_with, Budget, Decoder, Depth, EncodeOptions, Reconstruction,
+    Weighting, FLOOR_TOLERANCE_DB,
 };
 use libsdv::{mesh_distance, DistanceOptions, Signing};
 use libsdv::{Grid, Mesh};
@@ -449,5 +450,109 @@ fn a_cancel_inside_any_stage_returns_at_once_without_another_report() {
             assert!(asked && matches!(out, Err(Error::Cancelled)), "{after}");
             assert_eq!(later, 0);
         }
+    }
+}
+
+/// Issue 25: by default a file ends at the floor of its grid. Footbones at resolution 64 (many
+/// small bones on a coarse grid) stops well before its last pass; the file is the prefix of
+/// the full-depth file at a pass end, its surface within the tolerance of full depth by the
+/// encoder's measure, and within 0.2 dB of it by another measure (500,000 samples, another
+/// seed).
+#[test]
+fn default_file_stops_at_the_floor_within_the_tolerance() {
+    let mesh = data("footbones.ply");
+    let (short, r) = encode_mesh(&mesh, &options(64)).unwrap();
+    let full_opts = EncodeOptions {
+        depth: Depth::Full,
+        ..options(64)
+    };
+    let (full, rf) = encode_mesh(&mesh, &full_opts).unwrap();
+    let stop = r.floor.expect("the default encode measured its floor");
+    assert!(rf.floor.is_none());
+    assert_eq!(rf.passes, rf.passes_total);
+    assert!(short.len() < full.len(), "{} {}", short.len(), full.len());
+    assert_eq!(stop.bytes_full, full.len());
+    assert!(stop.given_reference);
+    assert_eq!((r.passes, r.passes_total), (stop.passes, rf.passes_total));
+    assert!(stop.passes < r.passes_total);
+    assert!(stop.psnr >= stop.psnr_full - FLOOR_TOLERANCE_DB);
+    // The stopped file is the full file's payload cut at the end of pass `stop.passes`.
+    let (ds, df) = (
+        Decoder::open(&short).unwrap(),
+        Decoder::open(&full).unwrap(),
+    );
+    assert_eq!(ds.passes(), &df.passes()[..stop.passes]);
+    assert_eq!(ds.passes()[stop.passes - 1].plane, stop.plane);
+    let a = ds.decode(Budget::All, 0).unwrap();
+    let b = df.decode(Budget::Passes(stop.passes), 0).unwrap();
+    assert_eq!(a.volume.data, b.volume.data);
+    // Another measurement agrees within the issue's 0.2 dB.
+    let other = CompareOptions {
+        samples: 500_000,
+        seed: 7,
+    };
+    let psnr = |v: &libsdv::Volume<f32>| compare(&mesh, &extract_mesh(v), &other).unwrap().psnr;
+    let whole = df.decode(Budget::All, 0).unwrap();
+    let (p_short, p_full) = (psnr(&a.volume), psnr(&whole.volume));
+    assert!(p_short > p_full - 0.2, "{p_short} against {p_full}");
+}
+
+/// `Depth::Full` is the coding as it was before issue 25 (the same bytes: this digest is of
+/// the file the encoder wrote before the floor existed), and the floor's search gives the
+/// same bytes on one thread and on two.
+#[test]
+fn full_depth_is_unchanged_and_the_floor_is_deterministic() {
+    use sha2::{Digest, Sha256};
+    let mesh = data("footbones.ply");
+    let full_opts = EncodeOptions {
+        depth: Depth::Full,
+        ..options(48)
+    };
+    let (full, _) = encode_mesh(&mesh, &full_opts).unwrap();
+    let digest: String = Sha256::digest(&full)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(digest, FULL_FOOTBONES_48);
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| encode_mesh(&mesh, &options(48)).unwrap().0)
+    };
+    let one = on(1);
+    assert!(one.len() < full.len());
+    assert_eq!(one, on(2));
+}
+
+/// SHA-256 of footbones at resolution 48, full depth (unchanged by issue 25).
+const FULL_FOOTBONES_48: &str = "82cce567709b53d5581aef9ca64b5ea118bfb98bbf3b8e9272f8dd63a38722a8";
+
+/// A volume encoded alone measures its floor against its own zero set; a tolerance that is
+/// not a number of dB is refused.
+#[test]
+fn a_volume_alone_measures_against_its_own_zero_set() {
+    let mesh = data("footbones.ply");
+    let full_opts = EncodeOptions {
+        depth: Depth::Full,
+        ..options(48)
+    };
+    let (vol, _, used) = libsdv::mesh_volume(&mesh, &options(48)).unwrap();
+    let (bytes, r) = libsdv::encode_volume(&vol, &used).unwrap();
+    let stop = r.floor.expect("a floor measured");
+    assert!(!stop.given_reference);
+    assert_eq!(
+        stop.bytes_full,
+        encode_mesh(&mesh, &full_opts).unwrap().0.len()
+    );
+    assert!(bytes.len() <= stop.bytes_full);
+    for bad in [f64::NAN, -0.1, f64::INFINITY] {
+        let o = EncodeOptions {
+            depth: Depth::Floor { tolerance_db: bad },
+            ..used.clone()
+        };
+        let err = libsdv::encode_volume(&vol, &o).unwrap_err().to_string();
+        assert!(err.contains("depth tolerance"), "{err}");
     }
 }

@@ -7,7 +7,7 @@ use libsdv::internals::codec::transform;
 use libsdv::internals::wavelet::Layout;
 use libsdv::Entropy;
 use libsdv::ThresholdMode;
-use libsdv::{encode_volume, Budget, Decoder, EncodeOptions, Weighting};
+use libsdv::{encode_volume, Budget, Decoder, Depth, EncodeOptions, Weighting};
 use libsdv::{Grid, Volume};
 
 fuzz_target!(|data: &[u8]| {
@@ -58,6 +58,9 @@ fuzz_target!(|data: &[u8]| {
         } else {
             ThresholdMode::Sphere
         },
+        // The whole coding: the check below is of the complete file (issue 25's floor ends
+        // default files earlier).
+        depth: Depth::Full,
         ..EncodeOptions::default()
     };
     let (a, _) = encode_volume(&vol, &opts).expect("encoding a valid volume");

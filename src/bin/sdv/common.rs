@@ -338,6 +338,7 @@ pub(crate) fn encode_options(grid: &GridArgs, c: &CodecArgs) -> EncodeOptions {
             WeightingArg::None => Weighting::None,
         },
         up: c.up,
+        ..EncodeOptions::default()
     }
 }
 

@@ -32,6 +32,11 @@ pub(crate) struct EncodeArgs {
     pub(crate) codec: CodecArgs,
     #[command(flatten)]
     pub(crate) field: FieldArgs,
+    /// Where the file ends: floor (the default) stops after the first pass whose surface is
+    /// within 0.1 dB of the full file's PSNR, as the encoder measures it against the input
+    /// (the mesh, or the field's isosurface); full codes every bit plane.
+    #[arg(long, value_enum, default_value_t = DepthArg::Floor)]
+    pub(crate) depth: DepthArg,
     /// After thresholding, compare the topology of the reconstruction with that of the
     /// unthresholded one and warn where components or genus changed (paper V.B).
     #[arg(long)]
@@ -48,6 +53,7 @@ pub(crate) fn run(args: EncodeArgs) -> Result<()> {
         grid,
         codec: c,
         verify,
+        depth,
         ..
     } = args;
     if libsdv::field::is_volume_path(&input) {
@@ -59,8 +65,31 @@ pub(crate) fn run(args: EncodeArgs) -> Result<()> {
     let (m, vol, stats) = mesh_volume(&input, &grid)?;
     let mut opts = encode_options(&grid, &c);
     opts.sign = stats.signing;
-    let target = target_psnr(&c).map(|db| (db, &m));
-    finish(&vol, &opts, target, verify, &input, &output)
+    opts.depth = depth.depth();
+    finish(
+        &vol,
+        &opts,
+        Some(&m),
+        target_psnr(&c),
+        verify,
+        &input,
+        &output,
+    )
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum DepthArg {
+    Floor,
+    Full,
+}
+
+impl DepthArg {
+    fn depth(self) -> libsdv::Depth {
+        match self {
+            DepthArg::Floor => libsdv::Depth::default(),
+            DepthArg::Full => libsdv::Depth::Full,
+        }
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -84,6 +113,7 @@ fn run_field(args: EncodeArgs, iso: f64) -> Result<()> {
         newton,
         zero_set,
         verify,
+        depth,
         ..
     } = args;
     let rule = match zero_set {
@@ -99,6 +129,7 @@ fn run_field(args: EncodeArgs, iso: f64) -> Result<()> {
     print_grid(&g);
     let mut opts = encode_options(&grid, &c);
     opts.sign = Signing::Scalar;
+    opts.depth = depth.depth();
     let (vol, stats) = stage("distance transform", || {
         field_distance(&f, &g, &IsoOptions { iso, newton, rule })
     })
@@ -116,33 +147,44 @@ fn run_field(args: EncodeArgs, iso: f64) -> Result<()> {
         stats.updates_per_sample
     );
     println!("sign          field >= {iso} is positive");
-    // With a target error, the reference is the field's own isosurface.
-    let reference = match target_psnr(&c) {
-        Some(_) => Some(f.isosurface(iso as f32).map_err(|e| named(&input, e))?),
-        None => None,
+    // With a target error or the floor, the reference is the field's own isosurface.
+    let reference = match (target_psnr(&c), opts.depth) {
+        (None, libsdv::Depth::Full) => None,
+        _ => Some(f.isosurface(iso as f32).map_err(|e| named(&input, e))?),
     };
-    let target = target_psnr(&c).zip(reference.as_ref());
-    finish(&vol, &opts, target, verify, &input, &output)
+    finish(
+        &vol,
+        &opts,
+        reference.as_ref(),
+        target_psnr(&c),
+        verify,
+        &input,
+        &output,
+    )
 }
 
-/// Codes `vol` (to the whole file, `--size`, or the shortest prefix reaching a target PSNR
-/// against a reference surface) and writes the file.
+/// Codes `vol` (to the floor or the whole file, `--size`, or the shortest prefix reaching a
+/// target PSNR against `reference`, the surface `vol` was made from) and writes the file.
 fn finish(
     vol: &Volume<f32>,
     opts: &EncodeOptions,
-    target: Option<(f64, &Mesh)>,
+    reference: Option<&Mesh>,
+    target: Option<f64>,
     verify: bool,
     input: &Path,
     output: &Path,
 ) -> Result<()> {
-    let (bytes, report) = match target {
-        None => stage("wavelet and coding", || libsdv::encode_volume(vol, opts)),
-        Some((db, reference)) => stage("fitting the size to the target error", || {
+    let (bytes, report) = match (target, reference) {
+        (Some(db), Some(reference)) => stage("fitting the size to the target error", || {
             let (bytes, report, reached) =
                 libsdv::encode_volume_to_psnr(vol, reference, opts, db, 200_000)?;
             println!("target        {db:.2} dB; reached {reached:.2} dB");
             Ok((bytes, report))
         }),
+        (_, Some(reference)) => stage("wavelet and coding", || {
+            libsdv::encode_volume_against(vol, reference, opts)
+        }),
+        (_, None) => stage("wavelet and coding", || libsdv::encode_volume(vol, opts)),
     }
     .map_err(|e| named(input, e))?;
     if verify {
@@ -152,6 +194,7 @@ fn finish(
         .map_err(|e| named(input, e))?;
     }
     print_report(&report);
+    print_depth(&report, opts.depth);
     if let Some(up) = opts.up {
         println!("up axis       {up} (recorded: version 1.1)");
     }
@@ -181,4 +224,43 @@ fn verify_threshold(vol: &Volume<f32>, opts: &EncodeOptions, steps: usize) -> Re
         );
     }
     Ok(())
+}
+
+/// The report's line on where the file ends (issue 25): at the floor, and why, or at full
+/// depth.
+fn print_depth(r: &libsdv::EncodeReport, depth: libsdv::Depth) {
+    match (r.floor, depth) {
+        (Some(f), libsdv::Depth::Floor { tolerance_db }) if f.passes == r.passes_total => {
+            println!(
+                "depth         full: the floor is not reached ({:.2} dB against {}; the passes \
+                 before the last lose more than {tolerance_db} dB)",
+                f.psnr_full,
+                if f.given_reference {
+                    "the input"
+                } else {
+                    "the volume's zero set"
+                },
+            )
+        }
+        (Some(f), libsdv::Depth::Floor { tolerance_db }) => println!(
+            "depth         floor: stopped after pass {} of {} (plane {}): {:.2} dB against {}, \
+             full depth {:.2} dB in {} bytes; the later passes gain less than {tolerance_db} dB \
+             (--depth full keeps them)",
+            f.passes,
+            r.passes_total,
+            f.plane,
+            f.psnr,
+            if f.given_reference {
+                "the input"
+            } else {
+                "the volume's zero set"
+            },
+            f.psnr_full,
+            f.bytes_full
+        ),
+        (None, libsdv::Depth::Floor { .. }) => {
+            println!("depth         full: the whole file has no surface to measure a floor on")
+        }
+        (_, libsdv::Depth::Full) => println!("depth         full: every bit plane (--depth full)"),
+    }
 }
