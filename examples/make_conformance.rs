@@ -9,7 +9,7 @@ use libsdv::Signing;
 use libsdv::Sizing;
 use libsdv::ThresholdMode;
 use libsdv::UpAxis;
-use libsdv::{encode_mesh, encode_volume, Budget, Decoder, EncodeOptions, Weighting};
+use libsdv::{encode_mesh, encode_volume, Budget, Decoder, Depth, EncodeOptions, Weighting};
 use libsdv::{Grid, Mesh, Volume};
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
@@ -89,6 +89,8 @@ fn opts(steps: Option<usize>) -> EncodeOptions {
     EncodeOptions {
         quant: 1.0 / 16.0,
         steps,
+        // The vectors are the whole coding of each volume (issue 25: not cut at the floor).
+        depth: Depth::Full,
         ..EncodeOptions::default()
     }
 }
