@@ -1,13 +1,14 @@
 //! The cost of bricking (issue 24's design measurement): one distance volume coded unbricked,
 //! as independent tiles, and as code-blocks under a shared coarse transform, each decoded at
-//! the same byte budgets and measured against the input mesh with the library's metric (as
-//! `sdv compare` does). An experiment, not the format: the bricked streams are the existing
+//! the same byte budgets and measured with the library's metric (as `sdv compare` does)
+//! against the input mesh, or for a field (a file or `procedural:mixing:...`, with `--iso`)
+//! against the field's own isosurface (as `sdv isosurface` makes it). An experiment, not the format: the bricked streams are the existing
 //! coder's, and the container around them (directory, layer headers, integrity words) is
 //! counted by the byte model printed with the results (DESIGN.md, "Bricks (issue 24)").
 //!
-//! `cargo run --release --example brick_cost -- MESH [--resolution 256] [--bricks 32,64,128]
-//! [--halo 0,4,0:1] [--budgets 8000,12000,20000,32000,50000] [--samples 500000] [--no-blocks]
-//! [--fine 3,4,5] [--tile-levels N]`
+//! `cargo run --release --example brick_cost -- MESH|FIELD [--iso V] [--resolution 256]
+//! [--bricks 32,64,128] [--halo 0,4,0:1] [--budgets 8000,12000,20000,32000,50000]
+//! [--samples 500000] [--no-blocks] [--fine 3,4,5] [--tile-levels N]`
 //!
 //! - **unbricked**: `encode_volume`'s file, decoded by `Decoder` at `Budget::Bytes`.
 //! - **tiles** (brick `b`, halo `h`, or `a:c` for `a` below and `c` above: `0:1` makes every
@@ -283,7 +284,10 @@ struct Point {
 
 struct Args {
     path: String,
-    resolution: usize,
+    /// Grid resolution (a mesh: default 256; a field: its own samples unless given).
+    resolution: Option<usize>,
+    /// Iso value of a field input.
+    iso: Option<f64>,
     bricks: Vec<usize>,
     halos: Vec<[usize; 2]>,
     budgets: Vec<usize>,
@@ -324,7 +328,8 @@ fn parse_args() -> Res<Args> {
     let mut it = std::env::args().skip(1);
     let mut a = Args {
         path: String::new(),
-        resolution: 256,
+        resolution: None,
+        iso: None,
         bricks: vec![32, 64, 128],
         halos: vec![[0, 0], [4, 4]],
         budgets: vec![8000, 12000, 20000, 32000, 50000],
@@ -336,7 +341,8 @@ fn parse_args() -> Res<Args> {
     while let Some(x) = it.next() {
         let mut val = || it.next().ok_or_else(|| format!("{x} needs a value"));
         match x.as_str() {
-            "--resolution" => a.resolution = val()?.parse()?,
+            "--resolution" => a.resolution = Some(val()?.parse()?),
+            "--iso" => a.iso = Some(val()?.parse()?),
             "--bricks" => a.bricks = parse_list(&val()?)?,
             "--halo" => a.halos = parse_halos(&val()?)?,
             "--budgets" => a.budgets = parse_list(&val()?)?,
@@ -349,7 +355,7 @@ fn parse_args() -> Res<Args> {
         }
     }
     if a.path.is_empty() {
-        return Err("usage: brick_cost MESH [--resolution N] [--bricks 32,64,128] [--halo 0,4,0:1] \
+        return Err("usage: brick_cost MESH|FIELD [--iso V] [--resolution N] [--bricks 32,64,128] [--halo 0,4,0:1] \
                     [--budgets 8000,...] [--samples N] [--no-blocks] [--fine 3,4,5] [--tile-levels N]"
             .into());
     }
@@ -843,18 +849,34 @@ fn unbricked_nopred(
 fn main() -> Res<()> {
     let args = parse_args()?;
     let t_all = Instant::now();
-    let mesh = libsdv::mesh::read(std::path::Path::new(&args.path))?;
-    let opts = EncodeOptions {
-        sizing: Sizing::Resolution(args.resolution),
-        ..EncodeOptions::default()
-    };
+    let path = std::path::Path::new(&args.path);
     let t = Instant::now();
-    let (vol, _, opts) = libsdv::mesh_volume(&mesh, &opts)?;
+    // A field (a file or `procedural:...`) at --iso, measured against its own isosurface; or
+    // a mesh, measured against itself.
+    let (mesh, vol, opts) = if libsdv::field::is_volume_path(path) {
+        let iso = args.iso.ok_or("a field needs --iso")?;
+        let f = libsdv::field::read(path)?;
+        let g = f.distance_grid(args.resolution.map(Sizing::Resolution))?;
+        let (vol, _) = libsdv::field_distance(&f, &g, &libsdv::IsoOptions::new(iso))?;
+        let opts = EncodeOptions {
+            sign: libsdv::Signing::Scalar,
+            ..EncodeOptions::default()
+        };
+        (f.isosurface(iso as f32)?, vol, opts)
+    } else {
+        let mesh = libsdv::mesh::read(path)?;
+        let opts = EncodeOptions {
+            sizing: Sizing::Resolution(args.resolution.unwrap_or(256)),
+            ..EncodeOptions::default()
+        };
+        let (vol, _, opts) = libsdv::mesh_volume(&mesh, &opts)?;
+        (mesh, vol, opts)
+    };
     let g = vol.grid;
     println!(
         "# {} at resolution {}: grid {}x{}x{} ({} samples), distance {:.2} s",
         args.path,
-        args.resolution,
+        args.resolution.map_or("default".into(), |r| r.to_string()),
         g.dims[0],
         g.dims[1],
         g.dims[2],
@@ -997,6 +1019,42 @@ fn main() -> Res<()> {
         );
     }
     println!(
+        "\nThe cost in bytes: the share of each budget that the unbricked file does not need to \
+         reach the same PSNR (its curve interpolated linearly in log-bytes between the budgets, \
+         extended from the first two below them), and that per brick with surface:\n"
+    );
+    println!("| coding | bricks with surface | {} |", {
+        args.budgets
+            .iter()
+            .map(|b| format!("{} KB", b / 1000))
+            .collect::<Vec<_>>()
+            .join(" | ")
+    });
+    println!("|---|---:|{}", "---:|".repeat(args.budgets.len()));
+    for r in &runs {
+        let coded = r.bricks - r.empty;
+        println!(
+            "| {} | {} | {} |",
+            r.name,
+            coded,
+            r.points
+                .iter()
+                .map(|p| match unbricked_bytes(&unb, p.psnr) {
+                    Some(e) if coded > 0 => {
+                        let lost = p.budget as f64 - e;
+                        format!(
+                            "{:.0} % ({:.0} B)",
+                            100.0 * lost / p.budget as f64,
+                            lost / coded as f64
+                        )
+                    }
+                    _ => "—".into(),
+                })
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
+    }
+    println!(
         "\n| coding | bricks | empty | coded samples / grid | directory B | layer table B | \
          layer headers B (all) | overhead at {} KB | encode s per brick (median / max) | \
          encode peak MB per brick (max) | decode s per brick (max) | decode peak MB per brick (max) |",
@@ -1032,6 +1090,22 @@ fn main() -> Res<()> {
         t_all.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// The bytes at which the unbricked curve `unb` (budget, PSNR) reaches `psnr`: linear in
+/// log-bytes between its points, extended from its first two below them; `None` above its
+/// last point or where it does not rise.
+fn unbricked_bytes(unb: &[(usize, f64)], psnr: f64) -> Option<f64> {
+    let seg = unb
+        .windows(2)
+        .find(|w| w[0].1 <= psnr && psnr <= w[1].1)
+        .or_else(|| (unb.len() >= 2 && psnr < unb[0].1).then(|| &unb[..2]))?;
+    let ((b0, p0), (b1, p1)) = (seg[0], seg[1]);
+    if p1 <= p0 {
+        return None;
+    }
+    let t = (psnr - p0) / (p1 - p0);
+    Some(((b0 as f64).ln() + t * ((b1 as f64).ln() - (b0 as f64).ln())).exp())
 }
 
 fn print_run(r: &Bricked, unb: &[(usize, f64)]) {
