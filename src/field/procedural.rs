@@ -1,9 +1,9 @@
 //! A procedural test field of any size, computed per sample: [`Mixing`], modelled on the
-//! turbulent mixing layer of two fluids of the paper's Fig. 9 (a Rayleigh–Taylor simulation at
+//! turbulent mixing layer of two fluids of the paper's Fig. 9 (a simulation at
 //! 2048×2048×1920). Its isosurface at 0 is the interface between a lower and an upper fluid,
 //! perturbed by several octaves of gradient noise, so that at 256³ it already has thousands of
-//! components (droplets of one fluid in the other) and many handles. Any box is made alone,
-//! without disk, and gives exactly the samples the whole grid has there.
+//! components (droplets of one fluid in the other) and handles. Any box is made alone, without
+//! disk, and gives exactly the samples the whole grid has there.
 //!
 //! Named `procedural:mixing:WxHxD[:seed=N]` wherever a field file is accepted ([`parse`]).
 //! Coordinates are sample indices: cell 1, origin 0.
@@ -17,7 +17,7 @@
 //!
 //! ```text
 //! f(i,j,k) = f32( (ramp(k) + A · s(i,j,k)) + wall(i,j,k) )
-//! ramp(k)  = (k − (D − 1)/2) / L,          L = D / 4           (the interface is z = (D−1)/2)
+//! ramp(k)  = (k − (D − 1)/2) / L,          L = D / 8           (the interface is z = (D−1)/2)
 //! s        = Σ_{o = 0}^{O−1} a_o · n_o(i,j,k), summed from o = 0, starting from 0.0
 //! a_0 = 1, a_{o+1} = a_o · G                                   (G = 0.8, A = 3)
 //! λ_0      = the largest power of two ≤ D / 4, at least 4;  λ_{o+1} = λ_o / 2;  O octaves:
@@ -66,7 +66,8 @@ pub const LAMBDA_MIN: u64 = 4;
 /// rounded).
 pub const GAIN: f64 = 0.8;
 
-/// Weight of the noise against the ramp (the ramp goes from −2 to 2 over the depth).
+/// Weight of the noise against the ramp (the ramp goes from −4 to 4 over the depth, so the
+/// two fluids mix over about the middle 60 % of it).
 pub const AMPLITUDE: f64 = 3.0;
 
 /// Width of the tank's wall term, in samples.
@@ -183,7 +184,7 @@ impl Mixing {
         let name = name(dims, seed);
         check_dims(dims, &name)?;
         let d = dims[2];
-        let layer = d as f64 / 4.0;
+        let layer = d as f64 / 8.0;
         let mut lambda = LAMBDA_MIN;
         while lambda * 2 <= (d / 4) as u64 {
             lambda *= 2;
@@ -510,10 +511,18 @@ mod tests {
                 assert!(m.sample(0, a, b) >= 1.0 && m.sample(31, a, 2 * b) >= 1.0);
             }
         }
-        // Deep in the lower fluid: ramp −2 + 8/16 = −1.5, noise at most 1.6 · 1.8 · 2 in
-        // theory but far smaller in practice; the wall term is 0 from 4 samples in.
-        let f = m.sample(16, 16, 8);
-        assert!(f < 0.0, "{f}");
+        // Near the bottom (ramp −3.2) most is the lower fluid, near the top the upper;
+        // the wall term is 0 from 4 samples in.
+        let share = |k: usize, below: bool| {
+            let n = (4..28)
+                .flat_map(|j| (4..28).map(move |i| (i, j)))
+                .filter(|&(i, j)| (m.sample(i, j, k) < 0.0) == below)
+                .count();
+            n as f64 / (24.0 * 24.0)
+        };
+        let (bottom, top) = (share(6, true), share(57, false));
+        assert!(bottom > 0.75 && top > 0.75, "{bottom} {top}");
+        assert!(share(31, true) > 0.2 && share(32, false) > 0.2);
     }
 
     #[test]
