@@ -14,6 +14,7 @@
 //! placed exactly on a sample can give zero-area triangles, but the mesh stays watertight by index.
 
 pub mod compensate;
+pub mod dual;
 mod tables;
 pub mod topology;
 
