@@ -583,6 +583,11 @@ void sdv_mesh_free(struct sdv_mesh *mesh);
  * Fills `opts` with the defaults (resolution 128, no size limit, `SDV_SIGN_AUTO`, arithmetic
  * coding, quantisation 1/64 of a cell, no up axis, no quality target, no progress callback),
  * as far as the caller's ABI minor knows the struct.
+ *
+ * Depth: encodes through this ABI code every bit plane (a whole file decodes `complete`), as
+ * before issue 25. The command line and the Rust library end a file by default where its
+ * surface stops improving (`sdv encode --depth floor`); that choice needs a field of this
+ * struct, an ABI minor of its own, and is not offered here yet.
  */
 sdv_status sdv_encode_options_init(uint32_t abi_version, struct sdv_encode_options *opts);
 

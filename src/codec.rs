@@ -60,10 +60,10 @@ pub enum Depth {
 }
 
 /// The default [`Depth::Floor`] tolerance: 0.1 dB. Issue 25 allows 0.2 dB against full depth
-/// as any other measurement sees it; the encoder's own difference of two PSNRs with
-/// [`FLOOR_SAMPLES`] samples spreads by up to 0.03 dB (standard deviation over sample seeds,
-/// the largest on the shared meshes: bench/results/floor.md), so 0.1 dB leaves three of those
-/// to the allowance.
+/// as any other measurement sees it; the encoder's difference of two PSNRs with
+/// [`FLOOR_SAMPLES`] samples spreads over sample seeds by 0.006-0.028 dB (standard deviation)
+/// where the two surfaces measure close, as at a stop (bench/results/floor.md), so 0.1 dB
+/// leaves more than three of those to the allowance.
 pub const FLOOR_TOLERANCE_DB: f64 = 0.1;
 
 /// Samples per surface of the encoder's own measurement for [`Depth::Floor`] (as `--psnr`).
@@ -432,8 +432,10 @@ pub fn encode_volume_against_with(
 /// [`Depth::Floor`]: ends the full-depth `file` after the fewest passes whose decoded surface
 /// is within `tolerance_db` of the whole file's PSNR against `reference` (or `vol`'s own zero
 /// set), both by the Metro-style metric with [`FLOOR_SAMPLES`] samples. Binary search over
-/// pass boundaries: about log2(passes) + 1 decodes, and a surface and comparison for those near
-/// the floor. Leaves `file` whole and returns `None` when the whole file decodes to no surface.
+/// pass boundaries, once the last pass is found to gain less than the tolerance: two decodes,
+/// surfaces and comparisons when it gains more (the floor is not reached), else about
+/// log2(passes) + 2 decodes and a surface and comparison for those near the floor. Leaves
+/// `file` whole and returns `None` when the whole file decodes to no surface.
 fn floor_stop(
     file: &mut SdvFile,
     vol: &Volume<f32>,
@@ -506,11 +508,20 @@ fn floor_stop(
         }
         Ok(surface_psnr(&v)?.map_or(f64::NEG_INFINITY, |c| c.psnr))
     };
-    // The first pass boundary within the tolerance (quality grows with passes until the
-    // floor; past it a prefix may measure either side of the whole file).
+    // The floor is reached when the last pass gains less than the tolerance; then the file
+    // ends at the first pass boundary within it (quality grows with passes until the floor;
+    // past it a prefix may measure either side of the whole file).
     let psnr_full = full.psnr;
     let target = psnr_full - tolerance_db;
     let (mut lo, mut hi, mut psnr) = (1usize, n, psnr_full);
+    if n > 1 {
+        let p = psnr_at(n - 1)?;
+        if p >= target {
+            (hi, psnr) = (n - 1, p);
+        } else {
+            lo = n;
+        }
+    }
     while lo < hi {
         let mid = (lo + hi) / 2;
         let p = psnr_at(mid)?;

@@ -2,10 +2,16 @@
 //! the output buffer.
 
 use super::*;
+use libsdv::Depth;
 
 /// Fills `opts` with the defaults (resolution 128, no size limit, `SDV_SIGN_AUTO`, arithmetic
 /// coding, quantisation 1/64 of a cell, no up axis, no quality target, no progress callback),
 /// as far as the caller's ABI minor knows the struct.
+///
+/// Depth: encodes through this ABI code every bit plane (a whole file decodes `complete`), as
+/// before issue 25. The command line and the Rust library end a file by default where its
+/// surface stops improving (`sdv encode --depth floor`); that choice needs a field of this
+/// struct, an ABI minor of its own, and is not offered here yet.
 #[no_mangle]
 pub unsafe extern "C" fn sdv_encode_options_init(
     abi_version: u32,
@@ -112,6 +118,9 @@ pub(crate) fn encode_options(o: &sdv_encode_options) -> R<Encode> {
             entropy,
             max_bytes: (o.max_bytes > 0).then_some(o.max_bytes),
             up,
+            // Every bit plane, as before issue 25: a C caller keeps the bytes and the
+            // `complete` of a whole file it was written for (see `sdv_encode_options_init`).
+            depth: Depth::Full,
             ..EncodeOptions::default()
         },
         target,
@@ -361,5 +370,25 @@ pub unsafe extern "C" fn sdv_buffer_size(buf: *const sdv_buffer) -> usize {
 pub unsafe extern "C" fn sdv_buffer_free(buf: *mut sdv_buffer) {
     if !buf.is_null() {
         let _ = catch_unwind(AssertUnwindSafe(|| drop(Box::from_raw(buf))));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 25: encodes through the C ABI stay at full depth, with or without a size limit.
+    #[test]
+    fn c_encodes_code_every_bit_plane() {
+        for max_bytes in [0, 5000] {
+            let e = encode_options(&sdv_encode_options {
+                max_bytes,
+                ..default_options()
+            })
+            .ok()
+            .unwrap();
+            assert_eq!(e.opts.depth, Depth::Full);
+            assert_eq!(e.opts.max_bytes, (max_bytes > 0).then_some(max_bytes));
+        }
     }
 }
