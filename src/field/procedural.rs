@@ -48,7 +48,7 @@
 //! ```
 //!
 //! with `wx = w(t_x)`, `wy = w(t_y)`, `wz = w(t_z)`. That is Perlin's trilinear blend of the
-//! corner values `g · (t − d)`, grouped so that a row along x blends `y` and `z` once per cell.
+//! corner values `g · (t − d)`, grouped so that a row along x blends `y` and `z` once per lattice plane.
 //! Below 0 is the lower fluid (inside, as for every field: below the iso value is inside).
 
 use super::{ScalarField, ScalarType};
@@ -136,34 +136,28 @@ impl Octave {
         [0, 1, 2, 3].map(|n| mix((cy + (n & 1)) ^ mix(cz + (n >> 1))))
     }
 
-    /// The noise along x in cell `cx` of lattice rows `rows` ([`Octave::rows`]) at fractions
-    /// `ty`, `tz` (fades `wy`, `wz`): the `y`, `z` blends `(G_0, Q_0, G_1, Q_1)` of the
-    /// corners' `g_x` and `g_y·(t_y − dy) + g_z·(t_z − dz)` on the faces `dx = 0` and `dx = 1`.
+    /// The `y`, `z` blends `(G, Q)` of the corners' `g_x` and `g_y·(t_y − dy) + g_z·(t_z − dz)`
+    /// on lattice plane `x` of lattice rows `rows` ([`Octave::rows`]), at fractions `ty`, `tz`
+    /// (fades `wy`, `wz`): face `dx = 0` of cell `x`, and face `dx = 1` of cell `x − 1`.
     #[inline]
-    fn cell(&self, cx: u64, rows: &[u64; 4], ty: f64, tz: f64, wy: f64, wz: f64) -> [f64; 4] {
-        let mut gx = [0.0; 8];
-        let mut q = [0.0; 8];
-        for n in 0..8 {
-            let (dx, dy, dz) = (n & 1, (n >> 1) & 1, (n >> 2) & 1);
-            let h = mix(self.key ^ mix((cx + dx as u64) ^ rows[n >> 1]));
+    fn face(&self, x: u64, rows: &[u64; 4], ty: f64, tz: f64, wy: f64, wz: f64) -> [f64; 2] {
+        let mut gx = [0.0; 4];
+        let mut q = [0.0; 4];
+        for n in 0..4 {
+            let (dy, dz) = (n & 1, n >> 1);
+            let h = mix(self.key ^ mix(x ^ rows[n]));
             let g = &GRAD[((h >> 32) % 12) as usize];
             gx[n] = g[0];
             q[n] = g[1] * (ty - dy as f64) + g[2] * (tz - dz as f64);
         }
-        let yz = |v: &[f64; 8], dx: usize| {
-            lerp(
-                lerp(v[dx], v[dx + 2], wy),
-                lerp(v[dx + 4], v[dx + 6], wy),
-                wz,
-            )
-        };
-        [yz(&gx, 0), yz(&q, 0), yz(&gx, 1), yz(&q, 1)]
+        let yz = |v: &[f64; 4]| lerp(lerp(v[0], v[1], wy), lerp(v[2], v[3], wy), wz);
+        [yz(&gx), yz(&q)]
     }
 
-    /// The noise at fraction `tx` of a cell given by [`Octave::cell`].
+    /// The noise at fraction `tx` of the cell between faces `f0` and `f1` ([`Octave::face`]).
     #[inline]
-    fn eval(b: &[f64; 4], tx: f64) -> f64 {
-        lerp(b[0] * tx + b[1], b[2] * (tx - 1.0) + b[3], fade(tx))
+    fn eval(f0: &[f64; 2], f1: &[f64; 2], tx: f64) -> f64 {
+        lerp(f0[0] * tx + f0[1], f1[0] * (tx - 1.0) + f1[1], fade(tx))
     }
 }
 
@@ -259,15 +253,17 @@ impl Mixing {
             let (cx, tx) = o.locate(i as u64, 0);
             let (cy, ty) = o.locate(j as u64, 1);
             let (cz, tz) = o.locate(k as u64, 2);
-            let b = o.cell(cx, &Octave::rows(cy, cz), ty, tz, fade(ty), fade(tz));
-            s += o.amp * Octave::eval(&b, tx);
+            let (rows, wy, wz) = (Octave::rows(cy, cz), fade(ty), fade(tz));
+            let f0 = o.face(cx, &rows, ty, tz, wy, wz);
+            let f1 = o.face(cx + 1, &rows, ty, tz, wy, wz);
+            s += o.amp * Octave::eval(&f0, &f1, tx);
         }
         let (ramp, wall) = self.ramp_wall(i, j, k);
         ((ramp + AMPLITUDE * s) + wall) as f32
     }
 
     /// Samples `x0 ..= x0 + out.len() − 1` of row `(j, k)` into `out`: the same values as
-    /// [`Mixing::sample`], each cell's corners hashed once.
+    /// [`Mixing::sample`], the corners of each lattice plane hashed once.
     fn row(&self, x0: usize, j: usize, k: usize, out: &mut [f32], s: &mut Vec<f64>) {
         s.clear();
         s.resize(out.len(), 0.0);
@@ -276,15 +272,19 @@ impl Mixing {
             let (cz, tz) = o.locate(k as u64, 2);
             let (wy, wz) = (fade(ty), fade(tz));
             let rows = Octave::rows(cy, cz);
-            let mut current = u64::MAX;
-            let mut b = [0.0; 4];
+            // The faces of the current cell; the next cell's first face is this one's second.
+            let (first, _) = o.locate(x0 as u64, 0);
+            let mut current = first;
+            let mut f0 = o.face(first, &rows, ty, tz, wy, wz);
+            let mut f1 = o.face(first + 1, &rows, ty, tz, wy, wz);
             for (n, acc) in s.iter_mut().enumerate() {
                 let (cx, tx) = o.locate((x0 + n) as u64, 0);
                 if cx != current {
-                    b = o.cell(cx, &rows, ty, tz, wy, wz);
+                    f0 = f1;
+                    f1 = o.face(cx + 1, &rows, ty, tz, wy, wz);
                     current = cx;
                 }
-                *acc += o.amp * Octave::eval(&b, tx);
+                *acc += o.amp * Octave::eval(&f0, &f1, tx);
             }
         }
         for (n, (v, acc)) in out.iter_mut().zip(s.iter()).enumerate() {
