@@ -149,6 +149,10 @@ fn gltf_output_passes_the_khronos_validator() {
         "24",
         "--up",
         "-x",
+        // Every pass: at 24 samples the default file ends at its floor, 1.3 KB, before the
+        // 2 KB budget below (issue 25).
+        "--depth",
+        "full",
     ]);
     sdv(&["decode", s(&z_up), "-o", s(&up), "--bytes", "1KB,2KB,all"]);
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/gltf_validate.js");
