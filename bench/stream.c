@@ -4,9 +4,11 @@
  * PIECE-byte pieces (default 1024) and, at every tenth of the file, decodes everything present
  * at full resolution to a mesh (SDV_BUDGET_ALL, level 0): ten decodes, the last on the whole
  * file. Then one sdv_decoder_open + decode of the whole file. Prints both wall times, their
- * ratio, the peak RSS and the decoder's working-memory estimate.
+ * ratio, the same in CPU time (clock(): every thread of the process, so on a shared machine
+ * it leaves out the time other processes take), the peak RSS and the decoder's
+ * working-memory estimate.
  *
- * Usage: stream FILE [PIECE]      (bench/stream.sh builds and runs it)
+ * Usage: stream FILE [PIECE] [THREADS]      (bench/stream.sh builds and runs it)
  */
 #include "sdv.h"
 
@@ -60,6 +62,7 @@ int main(int argc, char **argv) {
     struct sdv_decoder *dec = NULL;
     sdv_status s = sdv_decoder_new(SDV_ABI_VERSION, &dec);
     if (s != SDV_OK) die("sdv_decoder_new", s);
+    clock_t c0 = clock();
     double t0 = now(), t_decode = 0.0;
     size_t have = 0;
     int next = 1;
@@ -85,12 +88,14 @@ int main(int argc, char **argv) {
         }
     }
     double t_stream = now() - t0;
+    double c_stream = (double)(clock() - c0) / CLOCKS_PER_SEC;
     uint64_t held = 0;
     sdv_decoder_memory(dec, 0, &held);
     sdv_decoder_free(dec);
     long rss_stream = peak_rss_kb();
 
     /* One open and decode of the whole file. */
+    clock_t c1 = clock();
     double t1 = now();
     s = sdv_decoder_open(SDV_ABI_VERSION, bytes, size, &dec);
     if (s != SDV_OK) die("sdv_decoder_open", s);
@@ -98,6 +103,7 @@ int main(int argc, char **argv) {
     s = sdv_decoder_decode(dec, SDV_BUDGET_ALL, 0, 0, &mesh, NULL, NULL);
     if (s != SDV_OK) die("sdv_decoder_decode", s);
     double t_once = now() - t1;
+    double c_once = (double)(clock() - c1) / CLOCKS_PER_SEC;
     size_t tris_once = sdv_mesh_triangle_count(mesh);
     sdv_mesh_free(mesh);
     sdv_decoder_free(dec);
@@ -108,6 +114,8 @@ int main(int argc, char **argv) {
     printf("one open+decode: %.3f s, %zu triangles%s\n", t_once, tris_once,
            tris_once == tris_last ? " (same as the last streamed)" : " (DIFFERS)");
     printf("ratio: %.2fx\n", t_stream / t_once);
+    printf("CPU time: streamed %.3f s, one open+decode %.3f s: %.2fx\n", c_stream, c_once,
+           c_stream / c_once);
     printf("peak RSS after streaming: %ld KB; decode working memory (sdv_decoder_memory): %llu KB\n",
            rss_stream, (unsigned long long)(held >> 10));
     return tris_once == tris_last ? 0 : 1;

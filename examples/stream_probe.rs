@@ -47,6 +47,25 @@ impl Stages {
     }
 }
 
+/// CPU seconds of all this process's threads so far (Linux `/proc/self/task/*/schedstat`,
+/// nanoseconds), NaN where that is not available: unlike wall time, it leaves out the time
+/// other processes on a shared machine take.
+fn cpu_seconds() -> f64 {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return f64::NAN;
+    };
+    let mut ns = 0u64;
+    for t in tasks.flatten() {
+        let stat = std::fs::read_to_string(t.path().join("schedstat")).unwrap_or_default();
+        ns += stat
+            .split_whitespace()
+            .next()
+            .and_then(|v| v.parse::<u64>().ok())
+            .unwrap_or(0);
+    }
+    ns as f64 * 1e-9
+}
+
 fn secs<T>(f: impl FnOnce() -> T) -> (T, f64) {
     let t = Instant::now();
     let v = f();
@@ -136,7 +155,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "{:>10} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
         "decode", "coder", "inverse", "dequant", "cubes", "compens", "total"
     );
-    let t0 = Instant::now();
+    let (t0, c0) = (Instant::now(), cpu_seconds());
+    let mut diagnostics = 0.0;
     let mut s = StreamDecoder::new();
     let (mut push, mut sum) = (0.0, Stages::default());
     let (mut next, mut at) = (1usize, 0usize);
@@ -155,23 +175,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let (d, t) = secs(|| s.decode_coefficients(Budget::All));
                 st.coder = t;
                 // The header alone, for the reconstruction's parameters (not timed).
-                let head = Decoder::open(&file[..s.header_bound()])?;
-                // The coder's resumed state again: nothing to advance, so this is the cost of
-                // `decoded()` (the coefficients rebuilt from the state), not counted.
-                let (_, again) = secs(|| s.decode_coefficients(Budget::All));
+                let (head, t) = secs(|| Decoder::open(&file[..s.header_bound()]));
+                let head = head?;
+                diagnostics += t;
                 let info = s.info().ok_or("ready, so the header is in")?;
                 let (m, vol) = rest(&head, d?, |h| info.surface_iso(h), &mut st)?;
                 // What changed since the last decode: samples (bit for bit), and the samples
                 // within a cell of the surface (a sign change to a face neighbour).
-                let (changed, near) = match &prev {
+                let ((changed, near), t) = secs(|| match &prev {
                     Some(p) => changes(p, &vol),
                     None => (1.0, 1.0),
-                };
+                });
+                diagnostics += t;
                 last = m;
-                prev = Some(vol);
+                // The volume of the decode before goes back to the stream, as a viewer's
+                // (and the C library's) would once its surface is out.
+                if let Some(p) = prev.replace(vol) {
+                    s.recycle(p);
+                }
                 st.row(&format!("{}%", 10 * next));
                 println!(
-                    "{:>10} rebuild {again:.3} s; changed {:.1} % of samples, {:.1} % near the surface",
+                    "{:>10} changed since the decode before: {:.1} % of the samples, {:.1} % \
+                     of those next to a sign change",
                     "",
                     100.0 * changed,
                     100.0 * near
@@ -182,25 +207,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             next += 1;
         }
     }
-    let streamed = t0.elapsed().as_secs_f64();
+    // Without the probe's own diagnostics (the header opened again, the changes counted).
+    let streamed = t0.elapsed().as_secs_f64() - diagnostics;
+    let streamed_cpu = cpu_seconds() - c0 - diagnostics;
     sum.row("10 decodes");
     println!("{:>10} {push:8.3}", "pushes");
 
-    let t1 = Instant::now();
+    let (t1, c1) = (Instant::now(), cpu_seconds());
     let mut once = Stages::default();
     let dec = Decoder::open(&file)?;
     let (d, t) = secs(|| dec.decode_coefficients(Budget::All));
     once.coder = t;
     let (whole, _) = rest(&dec, d?, |h| dec.surface_iso(h), &mut once)?;
     let one = t1.elapsed().as_secs_f64();
+    let one_cpu = cpu_seconds() - c1;
     once.row("one-shot");
     if whole != last {
         return Err("the last streamed mesh differs from the one-shot mesh".into());
     }
     println!(
-        "streamed {streamed:.3} s, one decode {one:.3} s: {:.2}x; {} triangles (the same); \
-         the stream holds {:.1} MB",
+        "streamed {streamed:.3} s, one decode {one:.3} s: {:.2}x; CPU {streamed_cpu:.3} s and \
+         {one_cpu:.3} s: {:.2}x; {} triangles (the same); the stream holds {:.1} MB",
         streamed / one,
+        streamed_cpu / one_cpu,
         whole.triangles.len(),
         held as f64 / 1e6
     );

@@ -27,7 +27,7 @@ use crate::coder;
 use crate::format::{self, Header, PassEntry, SubbandEntry, UpAxis};
 use crate::progress::{Progress, Stage};
 use crate::wavelet::Layout;
-use crate::{Error, Grid, Result};
+use crate::{Error, Grid, Result, Volume};
 
 /// Where a stream stands after a push.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -78,6 +78,9 @@ pub struct StreamDecoder {
     /// The coder's state after the last decode of everything present, resumed by the next
     /// ([`coder::Resumable`]): each decision is decoded once however often the caller decodes.
     coder: Option<coder::Resumable>,
+    /// A buffer handed back by [`StreamDecoder::recycle`], which the next resumed decode
+    /// reconstructs its coefficients into (no fresh pages at every decode).
+    spare: Vec<i32>,
 }
 
 impl std::fmt::Debug for StreamDecoder {
@@ -113,6 +116,7 @@ impl StreamDecoder {
             head: None,
             whole: false,
             coder: None,
+            spare: Vec::new(),
         }
     }
 
@@ -229,7 +233,22 @@ impl StreamDecoder {
     /// Bytes this decoder holds: the file so far (its buffer's capacity) and any decoder
     /// state kept between decodes.
     pub fn memory(&self) -> usize {
-        self.bytes.capacity() + self.coder.as_ref().map_or(0, |c| c.memory())
+        self.bytes.capacity()
+            + self.coder.as_ref().map_or(0, |c| c.memory())
+            + 4 * self.spare.capacity()
+    }
+
+    /// Hands back a decoded volume that the caller no longer needs (a viewer that has
+    /// extracted its surface): its memory holds the next decode's coefficients, so that a
+    /// decode at every redraw writes memory it wrote before instead of taking fresh pages (a
+    /// page fault per 2 MiB or 4 KiB on first touch). The next decode's result is the same
+    /// either way; until then, [`StreamDecoder::memory`] counts the buffer.
+    pub fn recycle(&mut self, volume: Volume<f32>) {
+        let data = volume.data;
+        if data.capacity() > self.spare.capacity() {
+            // f32 to i32 of the same size: collected in place, the allocation kept.
+            self.spare = data.into_iter().map(|_| 0i32).collect();
+        }
     }
 
     /// The header, once it is in.
@@ -320,7 +339,7 @@ impl StreamDecoder {
             )?),
         };
         c.advance(payload, &ends, progress)?;
-        Ok(c.decoded())
+        Ok(c.decoded_in(std::mem::take(&mut self.spare)))
     }
 }
 
@@ -619,6 +638,36 @@ mod tests {
         check_pieces(&file, &[1], 211, "bunny 40");
         check_pieces(&file, &[1000, 1, 333], 1, "bunny 40");
         check_pieces(&file, &[file.len()], 1, "bunny 40");
+    }
+
+    #[test]
+    fn recycled_volumes_change_no_decode() {
+        let opts = EncodeOptions {
+            sizing: Sizing::Resolution(24),
+            ..EncodeOptions::default()
+        };
+        let (file, _) = encode_mesh(&tetrahedron(), &opts).unwrap();
+        let mut plain = StreamDecoder::new();
+        let mut recycling = StreamDecoder::new();
+        for piece in file.chunks(97) {
+            plain.push(piece).unwrap();
+            if recycling.push(piece).unwrap() != Status::Ready {
+                continue;
+            }
+            let want = plain.decode(Budget::All, 0).unwrap();
+            let got = recycling.decode(Budget::All, 0).unwrap();
+            same(&want, &got, &format!("{} bytes", recycling.len()));
+            // Full-size, then smaller (a coarser level's) and foreign (any values) buffers.
+            recycling.recycle(got.volume);
+            let coarse = recycling.decode(Budget::All, 1).unwrap();
+            same(&plain.decode(Budget::All, 1).unwrap(), &coarse, "level 1");
+            recycling.recycle(coarse.volume);
+            let mut noise = want.volume.clone();
+            noise.data.iter_mut().for_each(|v| *v = f32::NAN);
+            recycling.recycle(noise);
+        }
+        assert!(recycling.complete());
+        assert!(recycling.memory() > plain.memory());
     }
 
     #[test]

@@ -412,10 +412,14 @@ pub unsafe extern "C" fn sdv_decoder_decode(
         if let (Some(out), Some(m)) = (mesh, m) {
             *out = boxed(sdv_mesh { mesh: m });
         }
-        if let Some(out) = volume {
-            *out = boxed(sdv_volume {
-                vol: decoded.volume,
-            });
+        match volume {
+            Some(out) => {
+                *out = boxed(sdv_volume {
+                    vol: decoded.volume,
+                })
+            }
+            // Not wanted: its memory serves the next decode (no fresh pages at each redraw).
+            None => dec.stream.recycle(decoded.volume),
         }
         Ok(SDV_OK)
     })
@@ -498,6 +502,7 @@ pub unsafe extern "C" fn sdv_decoder_decode_volume_into(
         if let Some(s) = stats.as_mut() {
             *s = stats_of(&decoded, used);
         }
+        dec.stream.recycle(decoded.volume);
         Ok(SDV_OK)
     })
 }

@@ -191,10 +191,25 @@ impl Resumable {
     /// What [`decode`](super::decode) of the bytes of the last [`Resumable::advance`]
     /// returns; the state is kept (the coefficients are reconstructed into a new vector).
     pub fn decoded(&self) -> Decoded {
+        self.decoded_in(Vec::new())
+    }
+
+    /// [`Resumable::decoded`], reconstructing into `buf`'s memory when it holds enough (a
+    /// vector a caller no longer needs, such as the last decode's volume: memory written
+    /// before costs no page faults, a fresh vector of this size does). The contents of `buf`
+    /// do not matter.
+    pub fn decoded_in(&self, mut buf: Vec<i32>) -> Decoded {
         let st = &self.spiht.st;
-        let mut coeffs = filled(st.mag.len(), 0i32);
-        reconstruct(&self.tree, st, &st.mag, &mut coeffs);
-        self.result(coeffs)
+        let n = st.mag.len();
+        if buf.capacity() >= n {
+            // Only what `buf` lacks is written here; `reconstruct` writes every entry.
+            buf.resize(n, 0);
+            buf.truncate(n);
+        } else {
+            buf = filled(n, 0);
+        }
+        reconstruct(&self.tree, st, &st.mag, &mut buf);
+        self.result(buf)
     }
 
     /// [`Resumable::decoded`], reconstructing in the state's own buffer.
@@ -224,8 +239,9 @@ impl Resumable {
 /// Coefficients per task of the reconstruction.
 const RUN: usize = 1 << 16;
 
-/// The reconstruction of spec/SDV.md §13.8 of `st` (magnitudes `mag`) into `out`: only the
-/// significant coefficients are non-zero, runs of 32 with none are skipped.
+/// The reconstruction of spec/SDV.md §13.8 of `st` (magnitudes `mag`) into `out`, every
+/// entry written: only the significant coefficients are non-zero, runs of 32 with none are
+/// filled with 0 at once.
 fn reconstruct(t: &Tree, st: &State, mag: &[i32], out: &mut [i32]) {
     let (known, w) = (&st.known, &st.w);
     out.par_chunks_mut(RUN)
@@ -238,12 +254,15 @@ fn reconstruct(t: &Tree, st: &State, mag: &[i32], out: &mut [i32]) {
                 .enumerate()
             {
                 if known.iter().fold(0, |a, &k| a | k) == 0 {
+                    out.fill(0);
                     continue;
                 }
                 for (o, (&k, (&m, v))) in known.iter().zip(mag.iter().zip(out)).enumerate() {
-                    if k != 0 {
-                        *v = midpoint(m as u32, k, w[t.band(r * RUN + q * 32 + o)]);
-                    }
+                    *v = if k != 0 {
+                        midpoint(m as u32, k, w[t.band(r * RUN + q * 32 + o)])
+                    } else {
+                        0
+                    };
                 }
             }
         });

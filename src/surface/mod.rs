@@ -30,6 +30,14 @@ const CUT_BITS: u8 = 0b0111;
 /// Mask bit: the sample is inside.
 const INSIDE: u8 = 0b1000;
 
+/// The cut edges of a mask, `(m & CUT_BITS).count_ones()` (a table: x86-64's baseline has no
+/// population count instruction).
+#[inline]
+fn cuts(m: u8) -> u32 {
+    const CUTS: [u8; 8] = [0, 1, 1, 2, 1, 2, 2, 3];
+    CUTS[(m & CUT_BITS) as usize] as u32
+}
+
 /// The zero isosurface of `vol` (negative inside). A volume whose data does not match its grid
 /// gives an empty mesh; [`try_extract_mesh_at`] says why.
 pub fn extract_mesh(vol: &Volume<f32>) -> Mesh {
@@ -300,7 +308,7 @@ fn layer_masks(
                     *m |= ((*m ^ far) >> 1) & 4;
                 }
             }
-            count += m.iter().map(|&m| (m & CUT_BITS).count_ones()).sum::<u32>();
+            count += m.iter().map(|&m| cuts(m)).sum::<u32>();
             l.slot[g] = (at / SEG) as u32;
         }
     }
@@ -512,7 +520,7 @@ fn slab_triangles(
                 let mut inside = 0u64;
                 for (x, (&m, f)) in masks[r].iter().zip(first[r].iter_mut()).enumerate() {
                     *f = next;
-                    next += (m & CUT_BITS).count_ones();
+                    next += cuts(m);
                     inside |= (((m & INSIDE) != 0) as u64) << x;
                 }
                 all_in &= inside;
@@ -533,7 +541,7 @@ fn slab_triangles(
                 let vertex = |e: u8| -> u32 {
                     let a = e / 4;
                     let c = tables::EDGE_CORNERS[e as usize][0] as usize;
-                    corner_first[c] + (m[c] & ((1u8 << a) - 1)).count_ones()
+                    corner_first[c] + cuts(m[c] & ((1u8 << a) - 1))
                 };
                 out.extend(tables.case(config).iter().map(|t| t.map(vertex)));
             }
