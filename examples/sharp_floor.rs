@@ -35,7 +35,14 @@ fn row(label: &str, method: &str, input: &Mesh, vol: &Volume<f32>, iso: f32) -> 
     let out = match method {
         "mc" => try_extract_mesh_at(vol, iso)?,
         "dc-tricubic" => try_extract_dual_with(vol, iso, Normals::Tricubic, Progress::NONE)?,
-        _ => try_extract_dual_with(vol, iso, Normals::Eno, Progress::NONE)?,
+        "dc-eno" => try_extract_dual_with(vol, iso, Normals::Eno, Progress::NONE)?,
+        "dc-hybrid" => try_extract_dual_with(vol, iso, Normals::Hybrid, Progress::NONE)?,
+        _ => {
+            // dc-eno+comp: then marching cubes' chord compensation.
+            let mut m = try_extract_dual_with(vol, iso, Normals::Eno, Progress::NONE)?;
+            libsdv::surface::compensate::compensate(&mut m, vol, iso);
+            m
+        }
     };
     let secs = t.elapsed().as_secs_f64();
     let c = compare(input, &out, &CompareOptions::default())?;
@@ -73,7 +80,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     println!("| mesh, grid | extractor | PSNR dB | triangles | components | genus | boundary edges | non-manifold edges | extraction s |");
     println!("|---|---|---|---|---|---|---|---|---|");
-    let methods = ["mc", "dc-tricubic", "dc-eno"];
+    let methods = ["mc", "dc-tricubic", "dc-eno", "dc-hybrid", "dc-eno+comp"];
     for r in &runs {
         let (name, res) = r.rsplit_once(':').ok_or("MESH:RES")?;
         let res: usize = res.parse()?;

@@ -49,7 +49,13 @@ pub enum Normals {
     /// samples are straighter (essentially non-oscillatory, first order), interpolated along
     /// the edge: one face's normal up to the crease.
     Eno,
+    /// [`Normals::Eno`] in cells whose ENO normals open a cone wider than [`FEATURE_COS`]
+    /// (Kobbelt et al.'s feature test), [`Normals::Tricubic`] elsewhere.
+    Hybrid,
 }
+
+/// Two normals of a cell whose cosine is below this make it a feature cell (about 30°).
+pub const FEATURE_COS: f64 = 0.87;
 
 /// [`try_extract_dual`] with the normals chosen, which `progress` can cancel between slabs
 /// ([`Error::Cancelled`]).
@@ -255,10 +261,10 @@ fn cell_vertex(vol: &Volume<f32>, iso: f32, normals: Normals, c: [usize; 3]) -> 
     if mask == 0 || mask == 0xff {
         return None;
     }
-    let mut ata = [[0.0f64; 3]; 3];
-    let mut atb = [0.0f64; 3];
     let mut mass = [0.0f64; 3];
-    let mut count = 0.0;
+    let mut count = 0usize;
+    // The crossings: grid coordinates, relative to the cell, lower sample, axis, position.
+    let mut found = [([0.0f64; 3], [0.0f64; 3], [0usize; 3], 0usize, 0.0f64); 12];
     for &(e0, e1) in &EDGES {
         if inside(v[e0], iso) == inside(v[e1], iso) {
             continue;
@@ -280,14 +286,43 @@ fn cell_vertex(vol: &Volume<f32>, iso: f32, normals: Normals, c: [usize; 3]) -> 
             (None, None)
         };
         let t = super::crossing(before, v[e0] as f64, v[e1] as f64, after, iso as f64);
-        // Grid coordinates of the crossing, and relative to the cell.
         let mut p = lo.map(|x| x as f64);
         p[a] += t;
         let local = [0, 1, 2].map(|x| p[x] - c[x] as f64);
         for x in 0..3 {
             mass[x] += local[x];
         }
-        count += 1.0;
+        found[count] = (p, local, lo, a, t);
+        count += 1;
+    }
+    let found = &found[..count];
+    // Hybrid: the ENO normals where they open a cone wider than FEATURE_COS (a crease or
+    // corner), else the tricubic ones.
+    let normals = match normals {
+        Normals::Hybrid => {
+            let eno: Vec<Option<[f64; 3]>> = found
+                .iter()
+                .map(|&(p, _, lo, a, t)| normal(vol, Normals::Eno, p, lo, a, t))
+                .collect();
+            let mut feature = false;
+            for (x, nx) in eno.iter().enumerate() {
+                for ny in &eno[x + 1..] {
+                    if let (Some(p), Some(q)) = (nx, ny) {
+                        feature |= p[0] * q[0] + p[1] * q[1] + p[2] * q[2] < FEATURE_COS;
+                    }
+                }
+            }
+            if feature {
+                Normals::Eno
+            } else {
+                Normals::Tricubic
+            }
+        }
+        n => n,
+    };
+    let mut ata = [[0.0f64; 3]; 3];
+    let mut atb = [0.0f64; 3];
+    for &(p, local, lo, a, t) in found {
         let Some(n) = normal(vol, normals, p, lo, a, t) else {
             continue;
         };
@@ -299,6 +334,7 @@ fn cell_vertex(vol: &Volume<f32>, iso: f32, normals: Normals, c: [usize; 3]) -> 
             atb[r] += n[r] * d;
         }
     }
+    let count = count as f64;
     let m = mass.map(|x| x / count);
     // x = m + A⁺ (Aᵀb − AᵀA m), with the truncated pseudo-inverse of AᵀA.
     let mut r = atb;
@@ -338,11 +374,11 @@ fn normal(
 ) -> Option<[f64; 3]> {
     let smooth = match normals {
         Normals::Tricubic => interpolant(vol, p),
-        Normals::Eno => None,
+        Normals::Eno | Normals::Hybrid => None,
     };
     let g = match smooth {
         Some((_, g)) => g,
-        None if normals == Normals::Eno => {
+        None if normals != Normals::Tricubic => {
             let mut hi = lo;
             hi[a] += 1;
             let (g0, g1) = (eno(vol, lo), eno(vol, hi));
@@ -426,7 +462,7 @@ fn interpolant(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
     let mut base = [0usize; 3];
     let mut w = [([0.0; 4], [0.0; 4]); 3];
     for a in 0..3 {
-        if !(p[a] >= 1.0) {
+        if p[a].is_nan() || p[a] < 1.0 {
             return None;
         }
         // The cell [f, f + 1] holding p, with its samples f − 1 .. f + 2 in the grid.
@@ -443,8 +479,8 @@ fn interpolant(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
             let at = base[0] + dims[0] * (base[1] + j + dims[1] * (base[2] + k));
             let row = &vol.data[at..at + 4];
             let (mut v, mut dv) = (0.0, 0.0);
-            for i in 0..4 {
-                let s = row[i] as f64;
+            for (i, &s) in row.iter().enumerate() {
+                let s = s as f64;
                 v += w[0].0[i] * s;
                 dv += w[0].1[i] * s;
             }
@@ -477,16 +513,14 @@ fn eigen_symmetric(mut m: [[f64; 3]; 3]) -> ([f64; 3], [[f64; 3]; 3]) {
             let c = 1.0 / (t * t + 1.0).sqrt();
             let s = t * c;
             // m ← Jᵀ m J with J the rotation in the (p, q) plane.
-            for k in 0..3 {
-                let (mkp, mkq) = (m[k][p], m[k][q]);
-                m[k][p] = c * mkp - s * mkq;
-                m[k][q] = s * mkp + c * mkq;
+            for row in m.iter_mut() {
+                let (mkp, mkq) = (row[p], row[q]);
+                row[p] = c * mkp - s * mkq;
+                row[q] = s * mkp + c * mkq;
             }
-            for k in 0..3 {
-                let (mpk, mqk) = (m[p][k], m[q][k]);
-                m[p][k] = c * mpk - s * mqk;
-                m[q][k] = s * mpk + c * mqk;
-            }
+            let (rp, rq) = (m[p], m[q]);
+            m[p] = [0, 1, 2].map(|k| c * rp[k] - s * rq[k]);
+            m[q] = [0, 1, 2].map(|k| s * rp[k] + c * rq[k]);
             for row in v.iter_mut() {
                 let (vp, vq) = (row[p], row[q]);
                 row[p] = c * vp - s * vq;
