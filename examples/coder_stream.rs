@@ -48,6 +48,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut next = 1;
     let mut peak = 0;
     let mut have = 0;
+    let mut spare = Vec::new();
     while have < payload.len() {
         have = (have + piece).min(payload.len());
         let a = Instant::now();
@@ -55,10 +56,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         advance += a.elapsed().as_secs_f64();
         peak = peak.max(r.memory());
         if have * redraws >= next * payload.len() {
+            // As a viewer through StreamDecoder::recycle: the last reconstruction's memory.
             let b = Instant::now();
-            let d = r.decoded();
+            let d = r.decoded_in(std::mem::take(&mut spare));
             rebuild += b.elapsed().as_secs_f64();
-            std::hint::black_box(&d);
+            spare = std::hint::black_box(d).coeffs;
             next += 1;
         }
     }

@@ -240,29 +240,44 @@ impl Resumable {
 const RUN: usize = 1 << 16;
 
 /// The reconstruction of spec/SDV.md §13.8 of `st` (magnitudes `mag`) into `out`, every
-/// entry written: only the significant coefficients are non-zero, runs of 32 with none are
-/// filled with 0 at once.
+/// entry written, row by row (a row's band is the least of its x table's and its row's,
+/// [`Tree::band_at`]): only the significant coefficients are non-zero, runs of 32 with none
+/// are filled with 0 at once.
 fn reconstruct(t: &Tree, st: &State, mag: &[i32], out: &mut [i32]) {
     let (known, w) = (&st.known, &st.w);
-    out.par_chunks_mut(RUN)
-        .zip(mag.par_chunks(RUN).zip(known.par_chunks(RUN)))
+    let [nx, ny, _] = t.dims;
+    let f = &t.first_high;
+    // Whole rows per task, about RUN coefficients each.
+    let rows = (RUN / nx.max(1)).max(1);
+    out.par_chunks_mut(rows * nx)
+        .zip(mag.par_chunks(rows * nx).zip(known.par_chunks(rows * nx)))
         .enumerate()
         .for_each(|(r, (out, (mag, known)))| {
-            for (q, (known, (mag, out))) in known
-                .chunks(32)
-                .zip(mag.chunks(32).zip(out.chunks_mut(32)))
+            for (q, (out, (mag, known))) in out
+                .chunks_mut(nx)
+                .zip(mag.chunks(nx).zip(known.chunks(nx)))
                 .enumerate()
             {
-                if known.iter().fold(0, |a, &k| a | k) == 0 {
-                    out.fill(0);
-                    continue;
-                }
-                for (o, (&k, (&m, v))) in known.iter().zip(mag.iter().zip(out)).enumerate() {
-                    *v = if k != 0 {
-                        midpoint(m as u32, k, w[t.band(r * RUN + q * 32 + o)])
-                    } else {
-                        0
-                    };
+                let row = r * rows + q;
+                let (y, z) = (row % ny, row / ny);
+                let yz = f[1][y].min(f[2][z]);
+                for (c, (out, (mag, known))) in out
+                    .chunks_mut(32)
+                    .zip(mag.chunks(32).zip(known.chunks(32)))
+                    .enumerate()
+                {
+                    if known.iter().fold(0, |a, &k| a | k) == 0 {
+                        out.fill(0);
+                        continue;
+                    }
+                    for (o, (&k, (&m, v))) in known.iter().zip(mag.iter().zip(out)).enumerate() {
+                        *v = if k != 0 {
+                            let band = f[0][c * 32 + o].min(yz) as usize;
+                            midpoint(m as u32, k, w[band])
+                        } else {
+                            0
+                        };
+                    }
                 }
             }
         });
