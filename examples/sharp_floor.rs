@@ -32,16 +32,25 @@ const DEFAULT: &[&str] = &[
 /// One extractor's row.
 fn row(label: &str, method: &str, input: &Mesh, vol: &Volume<f32>, iso: f32) -> libsdv::Result<()> {
     let t = Instant::now();
+    let dual =
+        |n: Normals, per_sheet: bool| try_extract_dual_with(vol, iso, n, per_sheet, Progress::NONE);
     let out = match method {
         "mc" => try_extract_mesh_at(vol, iso)?,
-        "dc-tricubic" => try_extract_dual_with(vol, iso, Normals::Tricubic, Progress::NONE)?,
-        "dc-eno" => try_extract_dual_with(vol, iso, Normals::Eno, Progress::NONE)?,
-        "dc-hybrid" => try_extract_dual_with(vol, iso, Normals::Hybrid, Progress::NONE)?,
-        _ => {
-            // dc-eno+comp: then marching cubes' chord compensation.
-            let mut m = try_extract_dual_with(vol, iso, Normals::Eno, Progress::NONE)?;
+        "dc-tricubic" => dual(Normals::Tricubic, true)?,
+        "dc-tricubic-1v" => dual(Normals::Tricubic, false)?,
+        "dc-eno" => dual(Normals::Eno, true)?,
+        "dc-eno-1v" => dual(Normals::Eno, false)?,
+        "dc-hybrid" => dual(Normals::Hybrid, true)?,
+        "dc-eno+comp" | "dc-eno-1v+comp" => {
+            // Then marching cubes' chord compensation.
+            let mut m = dual(Normals::Eno, method == "dc-eno+comp")?;
             libsdv::surface::compensate::compensate(&mut m, vol, iso);
             m
+        }
+        _ => {
+            return Err(libsdv::Error::invalid(format!(
+                "unknown extractor {method}"
+            )))
         }
     };
     let secs = t.elapsed().as_secs_f64();
@@ -80,7 +89,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     println!("| mesh, grid | extractor | PSNR dB | triangles | components | genus | boundary edges | non-manifold edges | extraction s |");
     println!("|---|---|---|---|---|---|---|---|---|");
-    let methods = ["mc", "dc-tricubic", "dc-eno", "dc-hybrid", "dc-eno+comp"];
+    let methods = [
+        "mc",
+        "dc-tricubic-1v",
+        "dc-tricubic",
+        "dc-eno-1v",
+        "dc-eno",
+        "dc-eno-1v+comp",
+        "dc-eno+comp",
+    ];
     for r in &runs {
         let (name, res) = r.rsplit_once(':').ok_or("MESH:RES")?;
         let res: usize = res.parse()?;

@@ -18,7 +18,10 @@
 //! quad, so a surface reaching the border is open there. Each quad is cut along the diagonal
 //! whose midpoint the interpolant puts closer to the iso value (along a crease, not across it).
 //! A cell that holds several sheets of the surface (an ambiguous marching cubes case) gets one
-//! vertex all the same: the sheets touch there, and the mesh can have non-manifold edges.
+//! vertex per sheet, each sheet its marching cubes polygon (`super::tables::polygons`, whose
+//! face rule the neighbouring cell shares), so that sheets passing through one cell stay apart;
+//! classic dual contouring's one vertex per cell, which makes them touch at non-manifold
+//! edges, is kept as an option for the measurements.
 
 use crate::progress::Progress;
 use crate::volume::Volume;
@@ -36,7 +39,7 @@ const SLAB: usize = 8;
 /// when the volume's data does not match its grid, the grid is not finite, `iso` is NaN, or the
 /// mesh would need more than `u32::MAX` vertices.
 pub fn try_extract_dual(vol: &Volume<f32>, iso: f32) -> Result<Mesh> {
-    try_extract_dual_with(vol, iso, Normals::Eno, Progress::NONE)
+    try_extract_dual_with(vol, iso, Normals::Eno, true, Progress::NONE)
 }
 
 /// Where the crossings' normals come from.
@@ -57,12 +60,15 @@ pub enum Normals {
 /// Two normals of a cell whose cosine is below this make it a feature cell (about 30°).
 pub const FEATURE_COS: f64 = 0.87;
 
-/// [`try_extract_dual`] with the normals chosen, which `progress` can cancel between slabs
-/// ([`Error::Cancelled`]).
+/// [`try_extract_dual`] with the normals chosen and, with `per_sheet`, one vertex per sheet of
+/// a cell (its marching cubes polygons, `super::tables::polygons`), so that two sheets passing
+/// through one cell do not share a vertex (else one vertex per cell, classic dual contouring);
+/// `progress` can cancel it between slabs ([`Error::Cancelled`]).
 pub fn try_extract_dual_with(
     vol: &Volume<f32>,
     iso: f32,
     normals: Normals,
+    per_sheet: bool,
     progress: Progress<'_>,
 ) -> Result<Mesh> {
     let grid = vol.grid;
@@ -88,43 +94,65 @@ pub fn try_extract_dual_with(
     }
     let cells_z = nz - 1;
     // Pass 1: the vertex of every straddling cell, in cell order.
-    let slabs: Vec<Vec<(usize, [f32; 3])>> = (0..cells_z.div_ceil(SLAB))
+    let sheets = sheet_table(per_sheet);
+    // Per slab: (cell id, configuration, vertex count) of each straddling cell, and vertices.
+    type Slab = (Vec<(usize, u8, u8)>, Vec<[f32; 3]>);
+    let slabs: Vec<Slab> = (0..cells_z.div_ceil(SLAB))
         .into_par_iter()
         .map(|s| {
             progress.check()?;
-            let mut out = Vec::new();
+            let (mut cells, mut out) = (Vec::new(), Vec::new());
+            let mut local = Vec::new();
             for k in s * SLAB..((s + 1) * SLAB).min(cells_z) {
                 for j in 0..ny - 1 {
                     for i in 0..nx - 1 {
-                        if let Some(p) = cell_vertex(vol, iso, normals, [i, j, k]) {
+                        local.clear();
+                        let c = [i, j, k];
+                        if let Some(config) =
+                            cell_vertices(vol, iso, normals, sheets, c, &mut local)
+                        {
                             let id = i + (nx - 1) * (j + (ny - 1) * k);
-                            let w = [0, 1, 2].map(|a| (grid.origin[a] + grid.h * p[a]) as f32);
-                            out.push((id, w));
+                            cells.push((id, config, local.len() as u8));
+                            for p in &local {
+                                out.push(
+                                    [0, 1, 2].map(|a| (grid.origin[a] + grid.h * p[a]) as f32),
+                                );
+                            }
                         }
                     }
                 }
             }
-            Ok(out)
+            Ok((cells, out))
         })
         .collect::<Result<_>>()?;
-    let total: usize = slabs.iter().map(Vec::len).sum();
+    let total: usize = slabs.iter().map(|s| s.1.len()).sum();
     if total as u64 > u32::MAX as u64 {
         return Err(Error::TooLarge(format!(
             "dual contouring: {total} vertices do not fit 32-bit indices"
         )));
     }
-    let mut cells = Vec::with_capacity(total);
+    let mut cells = Vec::new();
+    let mut configs = Vec::new();
+    let mut first = Vec::new();
     let mut positions = Vec::with_capacity(total);
-    for (id, p) in slabs.into_iter().flatten() {
-        cells.push(id);
-        positions.push(p);
+    for (c, p) in slabs {
+        let mut next = positions.len() as u32;
+        for (id, config, count) in c {
+            cells.push(id);
+            configs.push(config);
+            first.push(next);
+            next += count as u32;
+        }
+        positions.extend(p);
     }
-    // Pass 2: a quad over every cut edge with four cells around it.
-    let vertex = |c: [usize; 3]| -> u32 {
+    // Pass 2: a quad over every cut edge with four cells around it; in each cell the vertex of
+    // the sheet that edge `e` (tables' numbering) belongs to.
+    let vertex = |c: [usize; 3], e: usize| -> u32 {
         let id = c[0] + (nx - 1) * (c[1] + (ny - 1) * c[2]);
-        cells
+        let at = cells
             .binary_search(&id)
-            .expect("a cut edge's cells straddle") as u32
+            .expect("a cut edge's cells straddle");
+        first[at] + sheets[configs[at] as usize][e] as u32
     };
     let parts: Vec<Vec<[u32; 3]>> = (0..nz.div_ceil(SLAB))
         .into_par_iter()
@@ -159,7 +187,7 @@ fn edge_quads(
     vol: &Volume<f32>,
     iso: f32,
     s: [usize; 3],
-    vertex: &impl Fn([usize; 3]) -> u32,
+    vertex: &impl Fn([usize; 3], usize) -> u32,
     positions: &[[f32; 3]],
     out: &mut Vec<[u32; 3]>,
 ) {
@@ -180,11 +208,15 @@ fn edge_quads(
             continue;
         }
         // The four cells around the edge, counter-clockwise in the (b, c) plane seen from +a.
+        let (lo_axis, hi_axis) = (b.min(c), b.max(c));
         let cell = |db: usize, dc: usize| {
             let mut q = s;
             q[b] -= db;
             q[c] -= dc;
-            vertex(q)
+            // The edge in the cell's numbering (super::tables): axis, then its place on the
+            // other two axes, the lower one first.
+            let rel = |x: usize| s[x] - q[x];
+            vertex(q, 4 * a + rel(lo_axis) + 2 * rel(hi_axis))
         };
         let mut quad = [cell(0, 0), cell(1, 0), cell(1, 1), cell(0, 1)];
         // Inside at the lower end: the surface faces +a.
@@ -234,41 +266,75 @@ const CORNERS: [[usize; 3]; 8] = [
     [1, 1, 1],
 ];
 
-/// The twelve edges of a cell: pairs of corner indices.
-const EDGES: [(usize, usize); 12] = [
-    (0, 1),
-    (2, 3),
-    (4, 5),
-    (6, 7),
-    (0, 2),
-    (1, 3),
-    (4, 6),
-    (5, 7),
-    (0, 4),
-    (1, 5),
-    (2, 6),
-    (3, 7),
-];
+/// The sheet of each edge per configuration (`u8::MAX` for an edge not cut): the marching
+/// cubes polygon it is in with `per_sheet`, else sheet 0 for every cut edge.
+fn sheet_table(per_sheet: bool) -> &'static [[u8; 12]; 256] {
+    use std::sync::OnceLock;
+    static TABLES: [OnceLock<[[u8; 12]; 256]>; 2] = [OnceLock::new(), OnceLock::new()];
+    TABLES[per_sheet as usize].get_or_init(|| {
+        let mut t = [[u8::MAX; 12]; 256];
+        for (config, row) in t.iter_mut().enumerate() {
+            for (sheet, poly) in super::tables::polygons(config).iter().enumerate() {
+                for &e in poly {
+                    row[e as usize] = if per_sheet { sheet as u8 } else { 0 };
+                }
+            }
+        }
+        t
+    })
+}
 
-/// The vertex of cell `c` (its lowest sample) in grid coordinates, `None` when its corners do
-/// not straddle `iso`.
-fn cell_vertex(vol: &Volume<f32>, iso: f32, normals: Normals, c: [usize; 3]) -> Option<[f64; 3]> {
+/// The vertices of cell `c` (its lowest sample) in grid coordinates, one per sheet of
+/// `sheets` in sheet order, appended to `out`; returns the cell's configuration (bit `n` set
+/// when corner `n` is inside), `None` when its corners do not straddle `iso`.
+fn cell_vertices(
+    vol: &Volume<f32>,
+    iso: f32,
+    normals: Normals,
+    sheets: &[[u8; 12]; 256],
+    c: [usize; 3],
+    out: &mut Vec<[f64; 3]>,
+) -> Option<u8> {
     let dims = vol.grid.dims;
     let idx = |p: [usize; 3]| p[0] + dims[0] * (p[1] + dims[1] * p[2]);
     let corner = |n: usize| [0, 1, 2].map(|a| c[a] + CORNERS[n][a]);
     let v: [f32; 8] = std::array::from_fn(|n| vol.data[idx(corner(n))]);
-    let mask: u32 = (0..8).map(|n| (inside(v[n], iso) as u32) << n).sum();
+    let mask: usize = (0..8).map(|n| (inside(v[n], iso) as usize) << n).sum();
     if mask == 0 || mask == 0xff {
         return None;
     }
+    let row = &sheets[mask];
+    let count = row
+        .iter()
+        .filter(|&&x| x != u8::MAX)
+        .map(|&x| x as usize + 1)
+        .max()?;
+    for sheet in 0..count as u8 {
+        let edges = (0..12).filter(|&e| row[e] == sheet);
+        out.push(sheet_vertex(vol, iso, normals, c, &v, edges));
+    }
+    Some(mask as u8)
+}
+
+/// The vertex of the sheet of cell `c` (corner values `v`) through the cut `edges`
+/// (`super::tables` numbering): the minimiser of their quadric error function.
+fn sheet_vertex(
+    vol: &Volume<f32>,
+    iso: f32,
+    normals: Normals,
+    c: [usize; 3],
+    v: &[f32; 8],
+    edges: impl Iterator<Item = usize>,
+) -> [f64; 3] {
+    let dims = vol.grid.dims;
+    let idx = |p: [usize; 3]| p[0] + dims[0] * (p[1] + dims[1] * p[2]);
+    let corner = |n: usize| [0, 1, 2].map(|a| c[a] + CORNERS[n][a]);
     let mut mass = [0.0f64; 3];
     let mut count = 0usize;
     // The crossings: grid coordinates, relative to the cell, lower sample, axis, position.
     let mut found = [([0.0f64; 3], [0.0f64; 3], [0usize; 3], 0usize, 0.0f64); 12];
-    for &(e0, e1) in &EDGES {
-        if inside(v[e0], iso) == inside(v[e1], iso) {
-            continue;
-        }
+    for e in edges {
+        let [e0, e1] = super::tables::EDGE_CORNERS[e].map(usize::from);
         let a = (0..3).find(|&a| CORNERS[e0][a] != CORNERS[e1][a]).unwrap();
         let lo = corner(e0);
         let step = idx([
@@ -358,7 +424,7 @@ fn cell_vertex(vol: &Volume<f32>, iso: f32, normals: Normals, c: [usize; 3]) -> 
             }
         }
     }
-    Some([0, 1, 2].map(|a| c[a] as f64 + x[a].clamp(0.0, 1.0)))
+    [0, 1, 2].map(|a| c[a] as f64 + x[a].clamp(0.0, 1.0))
 }
 
 /// The unit normal at crossing `p` (grid coordinates) on the edge from sample `lo` along axis
@@ -641,6 +707,28 @@ mod tests {
             let r = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
             assert!((r - 0.7).abs() < 0.15 * vol.grid.h, "vertex at radius {r}");
         }
+    }
+
+    #[test]
+    fn two_sheets_in_a_cell_get_two_vertices() {
+        // Two balls around the samples (3, 3, 3) and (4, 4, 4): the cell between them has
+        // these two opposite corners inside, one sheet of each ball.
+        let n = 9;
+        let h = 2.0 / (n - 1) as f64;
+        let (a, b) = ([-1.0 + 3.0 * h; 3], [-1.0 + 4.0 * h; 3]);
+        let vol = volume(n, |p| {
+            let r = |c: [f64; 3]| dist2(p, c).sqrt() - 0.6 * h;
+            r(a).min(r(b))
+        });
+        let m = try_extract_dual_with(&vol, 0.0, Normals::Eno, true, Progress::NONE).unwrap();
+        let t = super::super::topology(&m);
+        assert!(t.is_watertight(), "{t:?}");
+        assert_eq!(t.components, 2, "{t:?}");
+        // One vertex per cell (classic dual contouring) joins them at a non-manifold vertex.
+        let one = try_extract_dual_with(&vol, 0.0, Normals::Eno, false, Progress::NONE).unwrap();
+        let t = super::super::topology(&one);
+        assert!(t.nonmanifold_edges > 0 || t.components == 1, "{t:?}");
+        assert_eq!(one.positions.len() + 1, m.positions.len());
     }
 
     #[test]
