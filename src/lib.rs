@@ -32,8 +32,8 @@ mod wavelet;
 pub use codec::{
     encode_mesh, encode_mesh_to_psnr, encode_mesh_to_psnr_with, encode_mesh_with, encode_volume,
     encode_volume_against, encode_volume_against_with, encode_volume_to_psnr,
-    encode_volume_to_psnr_with, encode_volume_with, lossless_volume, mesh_volume, transform,
-    Depth, EncodeOptions, EncodeReport, FloorStop, Weighting, FLOOR_SAMPLES, FLOOR_TOLERANCE_DB,
+    encode_volume_to_psnr_with, encode_volume_with, lossless_volume, mesh_volume, transform, Depth,
+    EncodeOptions, EncodeReport, FloorStop, Weighting, FLOOR_SAMPLES, FLOOR_TOLERANCE_DB,
     MAX_LEVELS,
 };
 pub use coder::Entropy;

@@ -94,7 +94,7 @@ impl Stencil {
 
 /// The tricubic interpolant of `vol` and its gradient at `p` (grid coordinates, in samples);
 /// `None` where its 4×4×4 samples are not all inside the grid, or it is not finite.
-fn tricubic(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
+pub(super) fn tricubic(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
     let st = Stencil::at(vol, p)?;
     let (w, dw) = (st.weights(), st.t.map(catmull_rom_slope));
     // Separably: along x for each of the 16 rows, then y, then z. Per z-plane: the value,
@@ -132,7 +132,7 @@ fn tricubic(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
 }
 
 /// The tricubic interpolant's value alone at `p` (as [`tricubic`], without the gradient).
-fn value(vol: &Volume<f32>, p: [f64; 3]) -> Option<f64> {
+pub(super) fn value(vol: &Volume<f32>, p: [f64; 3]) -> Option<f64> {
     let st = Stencil::at(vol, p)?;
     let w = st.weights();
     let mut f = 0.0;

@@ -23,6 +23,7 @@
 //! classic dual contouring's one vertex per cell, which makes them touch at non-manifold
 //! edges, is kept as an option for the measurements.
 
+use super::compensate::{tricubic, value};
 use crate::progress::Progress;
 use crate::volume::Volume;
 use crate::{Error, Mesh, Result};
@@ -72,26 +73,10 @@ pub fn try_extract_dual_with(
     progress: Progress<'_>,
 ) -> Result<Mesh> {
     let grid = vol.grid;
-    let n = grid.checked_len()?;
-    let [nx, ny, nz] = grid.dims;
-    if vol.data.len() != n {
-        return Err(Error::invalid(format!(
-            "dual contouring: volume has {} samples but its {nx}x{ny}x{nz} grid needs {n}",
-            vol.data.len()
-        )));
-    }
-    if !(grid.h.is_finite() && grid.h > 0.0) || grid.origin.iter().any(|o| !o.is_finite()) {
-        return Err(Error::invalid(format!(
-            "dual contouring: grid origin {:?} and cell width {} must be finite, the width positive",
-            grid.origin, grid.h
-        )));
-    }
-    if iso.is_nan() {
-        return Err(Error::invalid("dual contouring: iso value is NaN"));
-    }
-    if nx < 2 || ny < 2 || nz < 2 {
+    if !super::checked_input(vol, iso, "dual contouring")? {
         return Ok(Mesh::default());
     }
+    let [nx, ny, nz] = grid.dims;
     let cells_z = nz - 1;
     // Pass 1: the vertex of every straddling cell, in cell order.
     let sheets = sheet_table(per_sheet);
@@ -242,8 +227,8 @@ fn split_02(vol: &Volume<f32>, iso: f32, positions: &[[f32; 3]], q: [u32; 4]) ->
     let mid = |a: [f64; 3], b: [f64; 3]| -> [f64; 3] {
         [0, 1, 2].map(|c| (0.5 * (a[c] + b[c]) - g.origin[c]) / g.h)
     };
-    let d02 = interpolant(vol, mid(p[0], p[2])).map(|(f, _)| (f - iso as f64).abs());
-    let d13 = interpolant(vol, mid(p[1], p[3])).map(|(f, _)| (f - iso as f64).abs());
+    let d02 = value(vol, mid(p[0], p[2])).map(|f| (f - iso as f64).abs());
+    let d13 = value(vol, mid(p[1], p[3])).map(|f| (f - iso as f64).abs());
     match (d02, d13) {
         (Some(x), Some(y)) if x != y => x < y,
         _ => dist2(p[0], p[2]) <= dist2(p[1], p[3]),
@@ -439,7 +424,7 @@ fn normal(
     t: f64,
 ) -> Option<[f64; 3]> {
     let smooth = match normals {
-        Normals::Tricubic => interpolant(vol, p),
+        Normals::Tricubic => tricubic(vol, p),
         Normals::Eno | Normals::Hybrid => None,
     };
     let g = match smooth {
@@ -500,64 +485,6 @@ fn differences(vol: &Volume<f32>, s: [usize; 3]) -> [f64; 3] {
         hi[a] = (s[a] + 1).min(dims[a] - 1);
         (at(hi) - at(lo)) / (hi[a] - lo[a]).max(1) as f64
     })
-}
-
-/// The Catmull-Rom weights of the samples at `−1, 0, 1, 2` for `t ∈ [0, 1]`, and their slopes.
-fn catmull_rom(t: f64) -> ([f64; 4], [f64; 4]) {
-    let (t2, t3) = (t * t, t * t * t);
-    (
-        [
-            0.5 * (-t3 + 2.0 * t2 - t),
-            0.5 * (3.0 * t3 - 5.0 * t2 + 2.0),
-            0.5 * (-3.0 * t3 + 4.0 * t2 + t),
-            0.5 * (t3 - t2),
-        ],
-        [
-            0.5 * (-3.0 * t2 + 4.0 * t - 1.0),
-            0.5 * (9.0 * t2 - 10.0 * t),
-            0.5 * (-9.0 * t2 + 8.0 * t + 1.0),
-            0.5 * (3.0 * t2 - 2.0 * t),
-        ],
-    )
-}
-
-/// The tricubic Catmull-Rom interpolant of `vol` and its gradient (per cell) at `p` (grid
-/// coordinates); `None` where its 4×4×4 samples are not all in the grid or it is not finite.
-fn interpolant(vol: &Volume<f32>, p: [f64; 3]) -> Option<(f64, [f64; 3])> {
-    let dims = vol.grid.dims;
-    let mut base = [0usize; 3];
-    let mut w = [([0.0; 4], [0.0; 4]); 3];
-    for a in 0..3 {
-        if p[a].is_nan() || p[a] < 1.0 {
-            return None;
-        }
-        // The cell [f, f + 1] holding p, with its samples f − 1 .. f + 2 in the grid.
-        let f = (p[a].floor() as usize).min(dims[a].saturating_sub(3));
-        if f < 1 || f + 2 >= dims[a] || p[a] > (f + 1) as f64 {
-            return None;
-        }
-        base[a] = f - 1;
-        w[a] = catmull_rom(p[a] - f as f64);
-    }
-    let (mut f, mut g) = (0.0, [0.0; 3]);
-    for k in 0..4 {
-        for j in 0..4 {
-            let at = base[0] + dims[0] * (base[1] + j + dims[1] * (base[2] + k));
-            let row = &vol.data[at..at + 4];
-            let (mut v, mut dv) = (0.0, 0.0);
-            for (i, &s) in row.iter().enumerate() {
-                let s = s as f64;
-                v += w[0].0[i] * s;
-                dv += w[0].1[i] * s;
-            }
-            let (wy, dwy, wz, dwz) = (w[1].0[j], w[1].1[j], w[2].0[k], w[2].1[k]);
-            f += wz * wy * v;
-            g[0] += wz * wy * dv;
-            g[1] += wz * dwy * v;
-            g[2] += dwz * wy * v;
-        }
-    }
-    (f.is_finite() && g.iter().all(|x| x.is_finite())).then_some((f, g))
 }
 
 /// Eigenvalues and eigenvectors (columns) of a symmetric 3×3 matrix by cyclic Jacobi rotations.

@@ -83,6 +83,31 @@ pub enum Placement {
     Compensated,
 }
 
+/// Checks an extractor's input (`what` names the extractor in the errors): the samples fill the
+/// grid, its origin and cell width are finite (the width positive), the iso value is a number.
+/// `Ok(false)` when the grid has no cell (fewer than two samples along an axis): no surface.
+fn checked_input(vol: &Volume<f32>, iso: f32, what: &str) -> Result<bool> {
+    let grid = vol.grid;
+    let n = grid.checked_len()?;
+    let [nx, ny, nz] = grid.dims;
+    if vol.data.len() != n {
+        return Err(Error::invalid(format!(
+            "{what}: volume has {} samples but its {nx}x{ny}x{nz} grid needs {n}",
+            vol.data.len()
+        )));
+    }
+    if !(grid.h.is_finite() && grid.h > 0.0) || grid.origin.iter().any(|o| !o.is_finite()) {
+        return Err(Error::invalid(format!(
+            "{what}: grid origin {:?} and cell width {} must be finite, the width positive",
+            grid.origin, grid.h
+        )));
+    }
+    if iso.is_nan() {
+        return Err(Error::invalid(format!("{what}: iso value is NaN")));
+    }
+    Ok(nx >= 2 && ny >= 2 && nz >= 2)
+}
+
 /// [`try_extract_mesh_at`] with the vertex placement chosen.
 pub fn try_extract_mesh_placed(vol: &Volume<f32>, iso: f32, place: Placement) -> Result<Mesh> {
     try_extract_mesh_placed_with(vol, iso, place, Progress::NONE)
@@ -96,26 +121,10 @@ pub fn try_extract_mesh_placed_with(
     progress: Progress<'_>,
 ) -> Result<Mesh> {
     let grid = vol.grid;
-    let n = grid.checked_len()?;
-    let [nx, ny, nz] = grid.dims;
-    if vol.data.len() != n {
-        return Err(Error::invalid(format!(
-            "marching cubes: volume has {} samples but its {nx}x{ny}x{nz} grid needs {n}",
-            vol.data.len()
-        )));
-    }
-    if !(grid.h.is_finite() && grid.h > 0.0) || grid.origin.iter().any(|o| !o.is_finite()) {
-        return Err(Error::invalid(format!(
-            "marching cubes: grid origin {:?} and cell width {} must be finite, the width positive",
-            grid.origin, grid.h
-        )));
-    }
-    if iso.is_nan() {
-        return Err(Error::invalid("marching cubes: iso value is NaN"));
-    }
-    if nx < 2 || ny < 2 || nz < 2 {
+    if !checked_input(vol, iso, "marching cubes")? {
         return Ok(Mesh::default());
     }
+    let nz = grid.dims[2];
     let chunk = nz.div_ceil(8 * rayon::current_num_threads()).max(8);
     // The cells, then the vertices' compensation (about a third of the time).
     let compensated = if place == Placement::Compensated {
