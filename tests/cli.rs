@@ -245,3 +245,82 @@ fn encode_reports_where_it_stops() {
     assert!(err.contains("--depth"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A tilted cube's PSNR after `sdv remesh` with `--extractor`, and the output's `sdv info`.
+fn remesh_cube(dir: &Path, extractor: &str) -> (f64, String) {
+    // A unit cube turned about two axes, so that no face or edge lies along the grid.
+    let (a, b) = (0.5f64, 0.3f64);
+    let turn = |p: [f64; 3]| {
+        let (x, y) = (
+            p[0] * a.cos() - p[1] * a.sin(),
+            p[0] * a.sin() + p[1] * a.cos(),
+        );
+        let (y, z) = (y * b.cos() - p[2] * b.sin(), y * b.sin() + p[2] * b.cos());
+        [x, y, z]
+    };
+    let mut off = String::from("OFF\n8 12 0\n");
+    for i in 0..8 {
+        let p = turn([(i & 1) as f64, (i >> 1 & 1) as f64, (i >> 2 & 1) as f64].map(|c| c - 0.5));
+        off += &format!("{} {} {}\n", p[0], p[1], p[2]);
+    }
+    for f in [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ] {
+        off += &format!(
+            "3 {} {} {}\n3 {} {} {}\n",
+            f[0], f[1], f[2], f[0], f[2], f[3]
+        );
+    }
+    let input = dir.join("cube.off");
+    std::fs::write(&input, off).unwrap();
+    let input = input.to_string_lossy().into_owned();
+    let out = dir.join(format!("cube_{extractor}.ply"));
+    let out = out.to_string_lossy().into_owned();
+    let args = ["remesh", &input, "-o", &out, "--resolution", "24"];
+    let (code, _, err) = sdv(&[&args[..], &["--extractor", extractor]].concat());
+    assert_eq!(code, 0, "{err}");
+    let (code, json, err) = sdv(&["compare", &input, &out, "--json", "--samples", "20000"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let (code, info, err) = sdv(&["info", &out]);
+    assert_eq!(code, 0, "{err}");
+    (v["psnr"].as_f64().unwrap(), info)
+}
+
+/// `--extractor dual` (issue 25, sharp features) keeps a cube's edges and corners that marching
+/// cubes rounds off, as a closed genus-0 surface; levels of detail refuse it with one error.
+#[test]
+fn dual_contouring_keeps_corners() {
+    let dir = scratch("dual");
+    let (mc, _) = remesh_cube(&dir, "mc");
+    let (dual, info) = remesh_cube(&dir, "dual");
+    assert!(
+        dual > mc + 6.0,
+        "dual {dual} dB against marching cubes {mc} dB"
+    );
+    assert!(
+        info.contains("1 components, 0 boundary edges, 0 non-manifold edges"),
+        "{info}"
+    );
+    assert!(info.contains("genus 0"), "{info}");
+    let sdv_file = dir.join("cube.sdv").to_string_lossy().into_owned();
+    let input = dir.join("cube.off").to_string_lossy().into_owned();
+    let (code, _, err) = sdv(&["encode", &input, "-o", &sdv_file, "--resolution", "24"]);
+    assert_eq!(code, 0, "{err}");
+    let glb = dir.join("cube.glb");
+    let glb_s = glb.to_string_lossy().into_owned();
+    let args = ["decode", &sdv_file, "-o", &glb_s, "--bytes", "1KB,all"];
+    let (code, _, err) = sdv(&[&args[..], &["--extractor", "dual"]].concat());
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("--extractor dual") && err.lines().count() == 1,
+        "{err}"
+    );
+    assert!(!glb.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -83,6 +83,30 @@ pub enum Placement {
     Compensated,
 }
 
+/// Which extractor turns a decoded volume into a mesh (`sdv decode` and `sdv remesh`
+/// `--extractor`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Extractor {
+    /// Marching cubes with chord compensation ([`try_extract_mesh_at`]): the default.
+    #[default]
+    MarchingCubes,
+    /// Dual contouring ([`dual`]: ENO normals, one vertex per sheet of a cell) followed by
+    /// the chord compensation: keeps creases and corners (bench/results/sharp.md).
+    Dual,
+}
+
+/// The `iso` isosurface of `vol` by the chosen extractor; errors as [`try_extract_mesh_at`].
+pub fn try_extract(vol: &Volume<f32>, iso: f32, extractor: Extractor) -> Result<Mesh> {
+    match extractor {
+        Extractor::MarchingCubes => try_extract_mesh_at(vol, iso),
+        Extractor::Dual => {
+            let mut mesh = dual::try_extract_dual(vol, iso)?;
+            compensate::compensate(&mut mesh, vol, iso);
+            Ok(mesh)
+        }
+    }
+}
+
 /// Checks an extractor's input (`what` names the extractor in the errors): the samples fill the
 /// grid, its origin and cell width are finite (the width positive), the iso value is a number.
 /// `Ok(false)` when the grid has no cell (fewer than two samples along an axis): no surface.

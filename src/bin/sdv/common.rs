@@ -100,6 +100,25 @@ impl BudgetArgs {
     }
 }
 
+/// `--extractor`: how a volume becomes a mesh.
+#[derive(Clone, Copy, ValueEnum)]
+pub(crate) enum ExtractorArg {
+    /// Marching cubes with chord compensation (rounds creases off).
+    Mc,
+    /// Dual contouring, then the chord compensation: keeps creases and corners of CAD parts.
+    Dual,
+}
+
+impl ExtractorArg {
+    /// The library's extractor.
+    pub(crate) fn extractor(self) -> surface::Extractor {
+        match self {
+            ExtractorArg::Mc => surface::Extractor::MarchingCubes,
+            ExtractorArg::Dual => surface::Extractor::Dual,
+        }
+    }
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 pub(crate) enum EntropyArg {
     Arithmetic,

@@ -41,6 +41,10 @@ pub(crate) struct DecodeArgs {
     /// as separate scenes, without MSFT_lod.
     #[arg(long)]
     pub(crate) no_lod: bool,
+    /// How the decoded volume becomes a mesh: mc (marching cubes) or dual (dual contouring,
+    /// which keeps sharp creases and corners; not with levels of detail).
+    #[arg(long, value_enum, default_value_t = ExtractorArg::Mc)]
+    pub(crate) extractor: ExtractorArg,
 }
 
 pub(crate) fn run(args: DecodeArgs) -> Result<()> {
@@ -54,6 +58,7 @@ pub(crate) fn run(args: DecodeArgs) -> Result<()> {
         midpoint,
         lod_tolerance,
         no_lod,
+        extractor,
     } = args;
     let rec = if midpoint {
         libsdv::Reconstruction::Midpoint
@@ -80,6 +85,11 @@ pub(crate) fn run(args: DecodeArgs) -> Result<()> {
     }
     let d = open_sdv(&input)?;
     let lods = specs.len() > 1 && !no_lod;
+    if lods && matches!(extractor, ExtractorArg::Dual) {
+        return Err(Error::invalid(
+            "--extractor dual does not make levels of detail yet: give one budget, or --no-lod",
+        ));
+    }
     if lods {
         if !(lod_tolerance.is_finite() && lod_tolerance >= 0.0) {
             return Err(Error::invalid(format!(
@@ -120,7 +130,15 @@ pub(crate) fn run(args: DecodeArgs) -> Result<()> {
     let mut meshes = Vec::new();
     for spec in &specs {
         let t = Instant::now();
-        let (out, dec) = decode_mesh(&d, &input, spec.budget, level, iso, rec)?;
+        let (out, dec) = decode_mesh(
+            &d,
+            &input,
+            spec.budget,
+            level,
+            iso,
+            rec,
+            extractor.extractor(),
+        )?;
         let [nx, ny, nz] = dec.volume.grid.dims;
         println!(
             "decoded       {} bytes, {} passes{}, level {level} ({nx} x {ny} x {nz}), {} vertices, {} triangles, {:.3} s",

@@ -89,7 +89,15 @@ pub(crate) fn run(args: ProgressiveArgs) -> Result<()> {
     // original) so that every picture shares it.
     let mut decoded = Vec::new();
     for &b in &specs {
-        let (m, dec) = decode_mesh(&d, &input, b, level, None, Default::default())?;
+        let (m, dec) = decode_mesh(
+            &d,
+            &input,
+            b,
+            level,
+            None,
+            Default::default(),
+            Default::default(),
+        )?;
         decoded.push((m, dec));
     }
     let frame: &Mesh = match &orig {

@@ -10,6 +10,10 @@ pub(crate) struct RemeshArgs {
     pub(crate) output: PathBuf,
     #[command(flatten)]
     pub(crate) grid: GridArgs,
+    /// How the distance volume becomes a mesh: mc (marching cubes) or dual (dual contouring,
+    /// which keeps sharp creases and corners).
+    #[arg(long, value_enum, default_value_t = ExtractorArg::Mc)]
+    pub(crate) extractor: ExtractorArg,
 }
 
 pub(crate) fn run(args: RemeshArgs) -> Result<()> {
@@ -17,10 +21,13 @@ pub(crate) fn run(args: RemeshArgs) -> Result<()> {
         input,
         output,
         grid,
+        extractor,
     } = args;
     let (_, vol, _) = mesh_volume(&input, &grid)?;
     let t = Instant::now();
-    let out = stage("marching cubes", || surface::extract_mesh(&vol));
+    let out = stage("surface", || {
+        surface::try_extract(&vol, 0.0, extractor.extractor())
+    })?;
     println!(
         "surface       {:.3} s, {} vertices, {} triangles",
         t.elapsed().as_secs_f64(),

@@ -99,7 +99,7 @@ pub(crate) fn parse_dims(text: &str) -> std::result::Result<(usize, usize), Stri
     Ok((w, h))
 }
 
-/// Decodes `budget` at `level` and extracts the surface.
+/// Decodes `budget` at `level` and extracts the surface with `extractor`.
 ///
 /// The surface is the level set at `iso_cells` cells of the decoded grid; `None` means 0 for
 /// signed files and ½ for unsigned ones (a shell of that half-thickness around the sheet).
@@ -110,13 +110,14 @@ pub(crate) fn decode_mesh(
     level: usize,
     iso_cells: Option<f64>,
     rec: libsdv::Reconstruction,
+    extractor: surface::Extractor,
 ) -> Result<(Mesh, libsdv::Decoded)> {
     let dec =
         stage("decoding", || d.decode_with(budget, level, rec)).map_err(|e| named(input, e))?;
     let h = dec.volume.grid.h;
     let iso = iso_cells.map_or_else(|| d.surface_iso(h), |c| (c * h) as f32);
-    let m = stage("marching cubes", || {
-        surface::try_extract_mesh_at(&dec.volume, iso)
+    let m = stage("surface", || {
+        surface::try_extract(&dec.volume, iso, extractor)
     })
     .map_err(|e| named(input, e))?;
     Ok((m, dec))
@@ -152,7 +153,15 @@ pub(crate) fn run(args: RenderArgs) -> Result<()> {
     let m = if is_sdv(&input) {
         let d = open_sdv(&input)?;
         recorded = d.up();
-        let (m, dec) = decode_mesh(&d, &input, budget.budget(), level, None, Default::default())?;
+        let (m, dec) = decode_mesh(
+            &d,
+            &input,
+            budget.budget(),
+            level,
+            None,
+            Default::default(),
+            Default::default(),
+        )?;
         println!(
             "decoded       {} bytes, {} passes{}, {} triangles",
             dec.bytes_used,
