@@ -324,3 +324,48 @@ fn dual_contouring_keeps_corners() {
     assert!(!glb.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `sdv remesh` of a slab thinner than a cell says that the surface is empty instead of writing
+/// an empty mesh without a word (issue 25, thin parts); a cube's remesh has no warning.
+#[test]
+fn remesh_says_when_a_thin_part_vanishes() {
+    let dir = scratch("thin");
+    // A 10 x 10 x 0.05 box: at resolution 24 a cell is about 0.42 wide.
+    let mut off = String::from("OFF\n8 12 0\n");
+    for i in 0..8 {
+        let p = [
+            (i & 1) as f64 * 10.0,
+            (i >> 1 & 1) as f64 * 10.0,
+            (i >> 2 & 1) as f64 * 0.05,
+        ];
+        off += &format!("{} {} {}\n", p[0], p[1], p[2]);
+    }
+    for f in [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ] {
+        off += &format!(
+            "3 {} {} {}\n3 {} {} {}\n",
+            f[0], f[1], f[2], f[0], f[2], f[3]
+        );
+    }
+    let input = dir.join("slab.off");
+    std::fs::write(&input, off).unwrap();
+    let input = input.to_string_lossy().into_owned();
+    let out = dir.join("slab.ply").to_string_lossy().into_owned();
+    let (code, stdout, err) = sdv(&["remesh", &input, "-o", &out, "--resolution", "24"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("0 triangles"), "{stdout}");
+    assert!(
+        stdout.contains("warning       the surface is empty"),
+        "{stdout}"
+    );
+    let (code, stdout, err) = sdv(&["remesh", &input, "-o", &out, "--cell", "0.01"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!stdout.contains("warning"), "{stdout}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
