@@ -246,21 +246,17 @@ fn encode_reports_where_it_stops() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A tilted cube's PSNR after `sdv remesh` with `--extractor`, and the output's `sdv info`.
-fn remesh_cube(dir: &Path, extractor: &str) -> (f64, String) {
-    // A unit cube turned about two axes, so that no face or edge lies along the grid.
-    let (a, b) = (0.5f64, 0.3f64);
-    let turn = |p: [f64; 3]| {
-        let (x, y) = (
-            p[0] * a.cos() - p[1] * a.sin(),
-            p[0] * a.sin() + p[1] * a.cos(),
-        );
-        let (y, z) = (y * b.cos() - p[2] * b.sin(), y * b.sin() + p[2] * b.cos());
-        [x, y, z]
-    };
+/// Corner `i` (0..8) of the unit cube: bit 0 is x, bit 1 y, bit 2 z.
+fn box_corner(i: usize) -> [f64; 3] {
+    [(i & 1) as f64, (i >> 1 & 1) as f64, (i >> 2 & 1) as f64]
+}
+
+/// An OFF box with corner `i` at `corner(i)` (the unit cube's corners moved), its 12
+/// triangles wound outward as the unit cube's.
+fn box_off(corner: impl Fn(usize) -> [f64; 3]) -> String {
     let mut off = String::from("OFF\n8 12 0\n");
     for i in 0..8 {
-        let p = turn([(i & 1) as f64, (i >> 1 & 1) as f64, (i >> 2 & 1) as f64].map(|c| c - 0.5));
+        let p = corner(i);
         off += &format!("{} {} {}\n", p[0], p[1], p[2]);
     }
     for f in [
@@ -276,6 +272,22 @@ fn remesh_cube(dir: &Path, extractor: &str) -> (f64, String) {
             f[0], f[1], f[2], f[0], f[2], f[3]
         );
     }
+    off
+}
+
+/// A tilted cube's PSNR after `sdv remesh` with `--extractor`, and the output's `sdv info`.
+fn remesh_cube(dir: &Path, extractor: &str) -> (f64, String) {
+    // A unit cube turned about two axes, so that no face or edge lies along the grid.
+    let (a, b) = (0.5f64, 0.3f64);
+    let turn = |p: [f64; 3]| {
+        let (x, y) = (
+            p[0] * a.cos() - p[1] * a.sin(),
+            p[0] * a.sin() + p[1] * a.cos(),
+        );
+        let (y, z) = (y * b.cos() - p[2] * b.sin(), y * b.sin() + p[2] * b.cos());
+        [x, y, z]
+    };
+    let off = box_off(|i| turn(box_corner(i).map(|c| c - 0.5)));
     let input = dir.join("cube.off");
     std::fs::write(&input, off).unwrap();
     let input = input.to_string_lossy().into_owned();
@@ -331,28 +343,10 @@ fn dual_contouring_keeps_corners() {
 fn remesh_says_when_a_thin_part_vanishes() {
     let dir = scratch("thin");
     // A 10 x 10 x 0.05 box: at resolution 24 a cell is about 0.42 wide.
-    let mut off = String::from("OFF\n8 12 0\n");
-    for i in 0..8 {
-        let p = [
-            (i & 1) as f64 * 10.0,
-            (i >> 1 & 1) as f64 * 10.0,
-            (i >> 2 & 1) as f64 * 0.05,
-        ];
-        off += &format!("{} {} {}\n", p[0], p[1], p[2]);
-    }
-    for f in [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ] {
-        off += &format!(
-            "3 {} {} {}\n3 {} {} {}\n",
-            f[0], f[1], f[2], f[0], f[2], f[3]
-        );
-    }
+    let off = box_off(|i| {
+        let c = box_corner(i);
+        [c[0] * 10.0, c[1] * 10.0, c[2] * 0.05]
+    });
     let input = dir.join("slab.off");
     std::fs::write(&input, off).unwrap();
     let input = input.to_string_lossy().into_owned();
